@@ -1,0 +1,167 @@
+"""Command line: ``smnn-pin run | ...``.
+
+Subcommands other than ``run`` live in their own modules, each exposing
+``add_cli(subparsers)``; they are listed in :data:`COMMAND_MODULES`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .exceptions import SmnnPinError
+
+#: Modules that add subcommands (each has ``add_cli(subparsers)``).
+COMMAND_MODULES: tuple[str, ...] = ()
+
+
+def parse_floats(text: str) -> list[float]:
+    """'1,2,3' -> [1.0, 2.0, 3.0] (argparse type)."""
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from err
+
+
+def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
+    """The flags that describe a scenario (shared by run-like commands)."""
+    p.add_argument(
+        "--robot",
+        default="two_link_wai2003",
+        help="URDF path, a robots/ name or an example-robot-data name (default: the paper's arm)",
+    )
+    p.add_argument("--controller", default="ct", help="controller name: ct, pd, smnn, nn, ... (default: ct)")
+    p.add_argument("--reference", default="sinusoid", choices=["sinusoid", "triangle", "constant"])
+    p.add_argument("--case", type=int, default=1, choices=[1, 2], help="1: no friction, 2: friction")
+    p.add_argument("--horizon", type=float, default=10.0, help="final time [s]")
+    p.add_argument("--ts", type=float, default=1e-3, help="controller period [s]")
+    p.add_argument("--substep", type=float, default=1e-4, help="RK4 step [s]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--lam", type=parse_floats, default=None, help="lam [1/s], scalar or per joint")
+    p.add_argument(
+        "--amplitude",
+        type=float,
+        default=None,
+        help="reference amplitude [rad] (paper: 1; other robots: 0.5, capped by limits)",
+    )
+    p.add_argument("--payload-mass", type=float, default=None, help="payload at 2 s [kg]")
+    p.add_argument("--no-payload", action="store_true", help="no payload change")
+    p.add_argument("--no-disturbance", action="store_true", help="no disturbance torque")
+    p.add_argument(
+        "--torque-limit", default=None, help='plant torque limit: "urdf" or number(s) [N m] (default: none)'
+    )
+    p.add_argument("--lock", action="append", default=[], help="joint to lock (repeatable)")
+    p.add_argument(
+        "--package-dir",
+        action="append",
+        default=[],
+        help="folder that package:// mesh URIs resolve against (repeatable)",
+    )
+
+
+def controller_options(args: argparse.Namespace) -> dict[str, Any]:
+    """Controller keyword options from the parsed flags."""
+    options: dict[str, Any] = {}
+    if args.lam is not None:
+        options["lam"] = args.lam[0] if len(args.lam) == 1 else np.array(args.lam)
+    return options
+
+
+def scenario_from_args(args: argparse.Namespace) -> Any:
+    """A :class:`~smnn_pin.scenario.Scenario` from the parsed flags."""
+    from .scenario import Scenario
+
+    limit: Any = args.torque_limit
+    if limit is not None and limit != "urdf":
+        vals = parse_floats(limit)
+        limit = vals[0] if len(vals) == 1 else vals
+    return Scenario(
+        robot=args.robot,
+        controller=args.controller,
+        controller_options=controller_options(args),
+        reference=args.reference,
+        case=args.case,
+        horizon=args.horizon,
+        ts=args.ts,
+        substep=args.substep,
+        seed=args.seed,
+        payload_time=None if args.no_payload else 2.0,
+        payload_mass=args.payload_mass,
+        disturbance_time=None if args.no_disturbance else 6.0,
+        amplitude=args.amplitude,
+        torque_limit=limit,
+        locked_joints=tuple(args.lock),
+        package_dirs=tuple(args.package_dir),
+    )
+
+
+def format_summary(metrics: dict[str, Any]) -> str:
+    """A short human summary of a run's metrics."""
+    cfg = metrics["config"]
+    lines = [
+        f"robot {cfg['robot']}  controller {cfg['controller']['name']}  "
+        f"Ts {cfg['ts']:g} s  h {cfg['substep']:g} s  wall {metrics['wall_time_s']:.2f} s"
+        + ("  DIVERGED: " + str(metrics["divergence"]) if metrics["diverged"] else "")
+    ]
+    for ph in metrics["phases"]:
+        rms = " ".join(f"{x:.3e}" for x in ph["rms_error"])
+        mx = " ".join(f"{x:.3e}" for x in ph["max_abs_error"])
+        lines.append(f"  [{ph['t0']:g}, {ph['t1']:g}]  rms e: {rms}   max |e|: {mx}")
+    lines.append("  rms torque: " + " ".join(f"{x:.3g}" for x in metrics["rms_torque"]))
+    lines.append("  chattering: " + " ".join(f"{x:.3g}" for x in metrics["chattering"]))
+    if "eps_final" in metrics:
+        lines.append(f"  eps(end): {metrics['eps_final']:.4g}")
+    return "\n".join(lines)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """``smnn-pin run``: one scenario, files to --out, a summary to stdout."""
+    from .results import save_result
+    from .scenario import run
+
+    scenario = scenario_from_args(args)
+    result = run(scenario)
+    out = Path(args.out)
+    metrics = save_result(result, out)
+    print(format_summary(metrics))
+    print(f"wrote {out / 'metrics.json'} and {out / 'trajectory.npz'}")
+    for hook in RUN_HOOKS:
+        hook(args, result, out)
+    return 1 if result.diverged else 0
+
+
+#: Callables (args, result, out_dir) run after ``smnn-pin run`` (e.g. animation export).
+RUN_HOOKS: list[Any] = []
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand."""
+    parser = argparse.ArgumentParser(prog="smnn-pin", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("run", help="simulate one scenario and write metrics.json, trajectory.npz")
+    add_scenario_arguments(p)
+    p.add_argument("--out", default="out/run", help="output folder")
+    p.set_defaults(func=cmd_run)
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).add_cli(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``smnn-pin``."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except SmnnPinError as err:
+        print(f"smnn-pin: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

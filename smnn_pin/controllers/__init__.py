@@ -1,0 +1,34 @@
+"""Controllers: the contract and the registry of named controllers."""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+from ..exceptions import ConfigurationError
+from ..robot import Robot
+from .base import Controller
+from .computed_torque import ComputedTorque
+from .pd_gravity import PDGravity
+
+#: Name -> factory(robot, **options). Other modules register theirs here.
+REGISTRY: dict[str, Callable[..., Controller]] = {
+    "ct": ComputedTorque,
+    "pd": PDGravity,
+}
+
+
+def make_controller(name: str, robot: Robot, **options: Any) -> Controller:
+    """Build a registered controller by name.
+
+    Raises:
+        ConfigurationError: Unknown name (lists the valid ones) or bad options.
+    """
+    if name not in REGISTRY:
+        raise ConfigurationError(f'Unknown controller "{name}"; valid controllers: {sorted(REGISTRY)}')
+    try:
+        return REGISTRY[name](robot, **options)
+    except TypeError as err:
+        raise ConfigurationError(f'Bad options for controller "{name}": {err}') from err
+
+
+__all__ = ["REGISTRY", "ComputedTorque", "Controller", "PDGravity", "make_controller"]

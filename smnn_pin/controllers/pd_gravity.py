@@ -1,0 +1,49 @@
+"""PD plus gravity compensation, the simplest model-based baseline."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import ConfigurationError
+from ..plant import as_joint_vector
+from ..references import RefSample
+from ..robot import Robot
+from .base import Controller
+
+
+class PDGravity(Controller):
+    """tau = Kp e + Kd e' + Gbar(q).
+
+    Default gains are inertia-scaled so the same call suits any robot:
+    Kp = lam^2 d, Kd = 2 lam d, with d the diagonal of Mbar at the home posture
+    and lam = 12 1/s (the paper's bandwidth).
+
+    Args:
+        robot: Nominal robot.
+        kp: Proportional gains (nv,) or scalar in [N m/rad], > 0; default inertia-scaled.
+        kd: Derivative gains (nv,) or scalar in [N m s/rad], >= 0; default inertia-scaled.
+        lam: Bandwidth used for the default gains in [1/s].
+    """
+
+    name = "pd"
+
+    def __init__(self, robot: Robot, kp: Any = None, kd: Any = None, lam: float = 12.0):
+        super().__init__(robot)
+        if not (np.isfinite(lam) and lam > 0):
+            raise ConfigurationError(f"lam must be > 0, got {lam}")
+        diag = np.diag(robot.mass_matrix(robot.q_home)).copy()
+        self.kp = as_joint_vector(lam**2 * diag if kp is None else kp, self.nv, "kp")
+        self.kd = as_joint_vector(2 * lam * diag if kd is None else kd, self.nv, "kd")
+        if np.any(self.kp <= 0):
+            raise ConfigurationError(f"kp must be > 0, got {self.kp.tolist()}")
+
+    def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: RefSample) -> np.ndarray:
+        """PD on the tracking error plus nominal gravity."""
+        e, de = self.tracking_error(q, v, ref)
+        return self.kp * e + self.kd * de + self.robot.gravity(q)
+
+    def config(self) -> dict[str, Any]:
+        """Name and gains."""
+        return {"name": self.name, "kp": self.kp.tolist(), "kd": self.kd.tolist()}

@@ -1,0 +1,97 @@
+"""Exceptions of smnn_pin: one root, specific subclasses that carry data."""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+
+class SmnnPinError(Exception):
+    """Root of every error raised on purpose by smnn_pin."""
+
+
+class RobotNotFoundError(SmnnPinError):
+    """A robot name or path that matches nothing we can load.
+
+    Attributes:
+        name: The name or path that was asked for.
+        valid: Names that would have been accepted.
+    """
+
+    def __init__(self, name: str, valid: Sequence[str]):
+        self.name = name
+        self.valid = sorted(valid)
+        super().__init__(
+            f'Robot "{name}" is neither a URDF file, a URDF shipped in robots/, nor an '
+            f"example-robot-data fixed-base arm. Valid names: {', '.join(self.valid)}"
+        )
+
+
+class URDFError(SmnnPinError):
+    """A URDF file that is missing, malformed or invalid."""
+
+    def __init__(self, path: str, reason: str):
+        self.path = path
+        self.reason = reason
+        super().__init__(f"URDF {path}: {reason}")
+
+
+class UnsupportedModelError(SmnnPinError):
+    """A model we refuse: floating base, no actuated joint, unsupported joint type."""
+
+
+class JointNameError(SmnnPinError):
+    """A joint name (e.g. to lock) that the model does not have."""
+
+    def __init__(self, name: str, valid: Sequence[str]):
+        self.name = name
+        self.valid = list(valid)
+        super().__init__(f'Joint "{name}" is not a joint of the model; joints are {self.valid}')
+
+
+class FrameNameError(SmnnPinError):
+    """A frame name that the model does not have."""
+
+    def __init__(self, name: str, valid: Sequence[str]):
+        self.name = name
+        self.valid = list(valid)
+        super().__init__(f'Frame "{name}" is not a frame of the model; frames are {self.valid}')
+
+
+class ConfigurationError(SmnnPinError):
+    """A parameter of the wrong shape, sign, range or type."""
+
+
+class ShapeError(ConfigurationError):
+    """An array argument of the wrong shape."""
+
+    def __init__(self, name: str, expected: Any, got: Any):
+        self.name = name
+        self.expected = expected
+        self.got = got
+        super().__init__(f"Expected {name} to have shape {expected} but got {got}")
+
+
+class SimulationDiverged(SmnnPinError):
+    """The closed loop produced a non-finite or runaway state.
+
+    Attributes:
+        time: Simulated time [s] of the sample where it was detected.
+        reason: What was detected.
+        result: The partial :class:`~smnn_pin.simulate.SimulationResult` up to that time.
+    """
+
+    def __init__(self, time: float, reason: str, result: Any = None):
+        self.time = time
+        self.reason = reason
+        self.result = result
+        super().__init__(f"Simulation diverged at t = {time:.4f} s: {reason}")
+
+
+class OptionalDependencyError(SmnnPinError):
+    """An optional dependency is missing for the feature asked for."""
+
+    def __init__(self, package: str, feature: str, extra: str):
+        super().__init__(
+            f"{feature} needs the package '{package}'; install it with "
+            f"`pip install 'smnn_pin[{extra}]'` (or `pip install {package}`)"
+        )

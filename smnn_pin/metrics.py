@@ -1,0 +1,102 @@
+"""Metrics of a run: per-phase tracking error, torque, chattering.
+
+Phases are the intervals between events (payload changes, disturbance on):
+for the paper's scenario [0, 2), [2, 6) and [6, 10]; the last one is closed.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from .simulate import SimulationResult
+
+
+def phase_boundaries(result: SimulationResult) -> list[float]:
+    """Event times strictly inside the horizon, sorted, with 0 and the horizon."""
+    horizon = float(result.config["horizon"])
+    plant = result.config.get("plant", {})
+    times = [e["t"] for e in plant.get("payload_events", [])]
+    if plant.get("disturbance"):
+        times.append(plant["disturbance"]["t_on"])
+    inner = sorted({float(t) for t in times if 0.0 < float(t) < horizon})
+    return [0.0, *inner, horizon]
+
+
+def window(t: np.ndarray, t0: float, t1: float, closed: bool = False) -> np.ndarray:
+    """Boolean mask of samples in [t0, t1) (or [t0, t1] when ``closed``)."""
+    eps = 1e-9
+    upper = t <= t1 + eps if closed else t < t1 - eps
+    return (t >= t0 - eps) & upper
+
+
+def rms(x: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Root mean square along ``axis``."""
+    return np.sqrt(np.mean(np.square(x), axis=axis))
+
+
+def rms_error(result: SimulationResult, t0: float, t1: float, closed: bool = False) -> np.ndarray:
+    """Per-joint RMS tracking error on [t0, t1) (or closed) in [rad] or [m]."""
+    mask = window(result.t, t0, t1, closed)
+    if not mask.any():
+        return np.full(result.nv, np.nan)
+    return rms(result.e[mask])
+
+
+def max_abs_error(result: SimulationResult, t0: float, t1: float, closed: bool = True) -> np.ndarray:
+    """Per-joint max |e| on [t0, t1] (closed by default)."""
+    mask = window(result.t, t0, t1, closed)
+    if not mask.any():
+        return np.full(result.nv, np.nan)
+    return np.abs(result.e[mask]).max(axis=0)
+
+
+def chattering(tau: np.ndarray) -> np.ndarray:
+    """Per-joint mean |tau_k - tau_{k-1}| per sample, in [N m]."""
+    if tau.shape[0] < 2:
+        return np.full(tau.shape[1], np.nan)
+    return np.abs(np.diff(tau, axis=0)).mean(axis=0)
+
+
+def compute_metrics(result: SimulationResult, boundaries: Sequence[float] | None = None) -> dict[str, Any]:
+    """The metrics of ``metrics.json``.
+
+    Args:
+        result: A (possibly partial) run.
+        boundaries: Phase boundaries; default :func:`phase_boundaries`.
+
+    Returns:
+        ``config``, ``phases`` (t0, t1, rms_error, max_abs_error per joint),
+        ``rms_torque``, ``peak_torque``, ``chattering`` per joint, ``diverged``,
+        ``divergence``, ``t_end``, ``events``, ``wall_time_s``, and the final
+        controller signals (e.g. ``eps_final``) when logged.
+    """
+    bounds = list(boundaries) if boundaries is not None else phase_boundaries(result)
+    phases = []
+    for i, (t0, t1) in enumerate(zip(bounds[:-1], bounds[1:])):
+        closed = i == len(bounds) - 2
+        phases.append(
+            {
+                "t0": t0,
+                "t1": t1,
+                "rms_error": rms_error(result, t0, t1, closed).tolist(),
+                "max_abs_error": max_abs_error(result, t0, t1, closed).tolist(),
+            }
+        )
+    tau = result.tau
+    out: dict[str, Any] = {
+        "config": result.config,
+        "phases": phases,
+        "rms_torque": rms(tau).tolist() if len(tau) else [],
+        "peak_torque": np.abs(tau).max(axis=0).tolist() if len(tau) else [],
+        "chattering": chattering(tau).tolist(),
+        "diverged": bool(result.diverged),
+        "divergence": result.divergence,
+        "t_end": float(result.t[-1]) if len(result.t) else 0.0,
+        "events": [[t, label] for t, label in result.events],
+        "wall_time_s": result.wall_time_s,
+    }
+    if "eps" in result.logs and len(result.t):
+        out["eps_final"] = float(np.ravel(result.logs["eps"][-1])[0])
+    return out

@@ -1,0 +1,89 @@
+"""Result files: ``metrics.json`` (configuration and metrics) and ``trajectory.npz``."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .metrics import compute_metrics
+from .simulate import SimulationResult
+
+
+def _clean(obj: Any) -> Any:
+    """JSON-safe copy: numpy to Python, NaN/inf to None."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.bool_,)):
+        return bool(obj)
+    return obj
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Write JSON (NaN/inf as null), creating parent folders."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(_clean(data), indent=2, allow_nan=False) + "\n")
+
+
+def save_result(result: SimulationResult, out: Path) -> dict[str, Any]:
+    """Write ``out/metrics.json`` and ``out/trajectory.npz``; return the metrics.
+
+    The npz holds every array of the result, the controller logs as
+    ``log_<name>``, and the configuration as a JSON string under ``config``.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    metrics = compute_metrics(result)
+    write_json(out / "metrics.json", metrics)
+    arrays = {name: getattr(result, name) for name in result.arrays}
+    arrays.update({f"log_{k}": v for k, v in result.logs.items()})
+    np.savez_compressed(
+        out / "trajectory.npz",
+        **arrays,
+        config=np.array(json.dumps(_clean(result.config))),
+        events=np.array(json.dumps(result.events)),
+        meta=np.array(
+            json.dumps(
+                {
+                    "diverged": result.diverged,
+                    "divergence": result.divergence,
+                    "wall_time_s": result.wall_time_s,
+                }
+            )
+        ),
+    )
+    return metrics
+
+
+def load_trajectory(path: Path) -> SimulationResult:
+    """Read a ``trajectory.npz`` back into a :class:`SimulationResult`."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "trajectory.npz"
+    with np.load(path) as data:
+        arrays = {k: np.array(data[k]) for k in data.files}
+    config = json.loads(str(arrays.pop("config")))
+    events = [tuple(e) for e in json.loads(str(arrays.pop("events")))]
+    meta = json.loads(str(arrays.pop("meta")))
+    logs = {k[4:]: arrays.pop(k) for k in list(arrays) if k.startswith("log_")}
+    return SimulationResult(
+        **{k: arrays[k] for k in SimulationResult.__dataclass_fields__["arrays"].default},
+        logs=logs,
+        events=events,  # type: ignore[arg-type]
+        config=config,
+        diverged=bool(meta["diverged"]),
+        divergence=meta["divergence"],
+        wall_time_s=float(meta["wall_time_s"]),
+    )

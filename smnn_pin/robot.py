@@ -1,0 +1,500 @@
+"""Robot models: loading a fixed-base URDF chain into Pinocchio, dynamics, payloads.
+
+A :class:`Robot` wraps one ``pinocchio.Model`` and its ``Data``. The dynamics
+methods are thin wrappers over Pinocchio (CRBA, nonLinearEffects, generalized
+gravity, ABA). A controller gets a *nominal* robot, the plant a *true* copy
+(:meth:`Robot.copy`); a payload is added to the true copy with Pinocchio's
+inertia algebra and can be removed again.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import (
+    ConfigurationError,
+    FrameNameError,
+    JointNameError,
+    RobotNotFoundError,
+    ShapeError,
+    UnsupportedModelError,
+    URDFError,
+)
+
+#: Folder of the URDFs shipped with the project.
+ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots"
+
+#: example-robot-data arms whose loader declares a free flyer but that are
+#: table-mounted arms: we load their URDF with a fixed base.
+_FIXED_BASE_ARMS = {"so100", "so101"}
+
+# Pinocchio joint models we accept, by short name. "RUB" are continuous
+# (unbounded revolute) joints: nq = 2 (cos, sin), nv = 1.
+_REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
+_PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
+_CONTINUOUS = {
+    "JointModelRUBX",
+    "JointModelRUBY",
+    "JointModelRUBZ",
+    "JointModelRevoluteUnboundedUnaligned",
+}
+_SUPPORTED = _REVOLUTE | _PRISMATIC | _CONTINUOUS
+
+# Preferred end-effector frame names, in order.
+_EE_PATTERN = re.compile(r"(tcp|tool|ee|end|flange|hand|gripper|tip)", re.IGNORECASE)
+
+
+@dataclass(frozen=True)
+class Payload:
+    """A point mass rigidly attached to a frame of the robot.
+
+    Attributes:
+        mass: Mass in [kg], >= 0.
+        frame: Name of the frame it is attached to.
+        offset: Position of the mass in the frame, in [m].
+    """
+
+    mass: float
+    frame: str
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form, for result files."""
+        return {"mass": self.mass, "frame": self.frame, "offset": list(self.offset)}
+
+
+def shipped_robots() -> list[str]:
+    """Names of the URDFs shipped in ``robots/``."""
+    return sorted(p.stem for p in ROBOTS_DIR.glob("*.urdf"))
+
+
+def example_robot_data_arms() -> list[str]:
+    """Names of the example-robot-data robots with a fixed base (arms, pendulums)."""
+    from example_robot_data import robots_loader
+
+    return sorted(
+        name
+        for name, loader in robots_loader.ROBOTS.items()
+        if not getattr(loader, "free_flyer", False) or name in _FIXED_BASE_ARMS
+    )
+
+
+def _valid_names() -> list[str]:
+    return shipped_robots() + example_robot_data_arms()
+
+
+class Robot:
+    """A fixed-base kinematic chain with Pinocchio dynamics.
+
+    Do not build one directly from a URDF: use :func:`load_robot`.
+
+    Args:
+        model: Pinocchio model (after any joint locking).
+        name: Human-readable name.
+        source: Where it came from (path or registry name), for records.
+        urdf_path: The URDF file, to rebuild visual geometry.
+        package_dirs: Folders that ``package://`` URIs resolve against.
+        full_model: The model before locking joints (defaults to ``model``).
+        locked_joints: Names of the joints locked out of ``full_model``.
+        q_lock: Full-model configuration the locked joints are held at.
+        q_home: A neutral configuration of ``model`` (nq,), e.g. an SRDF posture.
+        end_effector: Name of the end-effector frame (default: guessed).
+
+    Raises:
+        UnsupportedModelError: Floating base, unsupported joint, or no joint.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        *,
+        name: str,
+        source: str,
+        urdf_path: Path | None = None,
+        package_dirs: Sequence[Path] = (),
+        full_model: pin.Model | None = None,
+        locked_joints: Sequence[str] = (),
+        q_lock: np.ndarray | None = None,
+        q_home: np.ndarray | None = None,
+        end_effector: str | None = None,
+    ):
+        _check_model(model, name)
+        self.model = model
+        self.data = model.createData()
+        self.name = name
+        self.source = source
+        self.urdf_path = urdf_path
+        self.package_dirs = tuple(Path(p) for p in package_dirs)
+        self.full_model = full_model if full_model is not None else model
+        self.locked_joints = tuple(locked_joints)
+        self.q_lock = None if q_lock is None else np.array(q_lock, dtype=float)
+        self.nq: int = model.nq
+        self.nv: int = model.nv
+        #: True when configuration and velocity spaces coincide (no continuous joint).
+        self.is_euclidean: bool = model.nq == model.nv
+        self.joint_names: list[str] = [model.names[i] for i in range(1, model.njoints)]
+        self.joint_types: list[str] = [model.joints[i].shortname() for i in range(1, model.njoints)]
+        self._q_neutral = pin.neutral(model)
+        if q_home is None:
+            q_home = self._q_neutral.copy()
+        self.q_home = self._check_q(np.asarray(q_home, dtype=float), "q_home")
+        self.frame_names: list[str] = [f.name for f in model.frames]
+        self.end_effector = self._pick_end_effector(end_effector)
+        self._original_inertias = [pin.Inertia(inertia) for inertia in model.inertias]
+        self.payload: Payload | None = None
+
+    # ----------------------------------------------------------------- basics
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, joints={self.joint_names})"
+
+    def copy(self) -> Robot:
+        """An independent copy (own ``pin.Model`` and ``Data``), payload included."""
+        other = Robot(
+            pin.Model(self.model),
+            name=self.name,
+            source=self.source,
+            urdf_path=self.urdf_path,
+            package_dirs=self.package_dirs,
+            full_model=self.full_model,
+            locked_joints=self.locked_joints,
+            q_lock=self.q_lock,
+            q_home=self.q_home,
+            end_effector=self.end_effector,
+        )
+        # Keep the original (payload-free) inertias of this robot.
+        other._original_inertias = [pin.Inertia(i) for i in self._original_inertias]
+        other.payload = self.payload
+        return other
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        """Per-joint effort limits from the URDF (nv,), in [N m] or [N]."""
+        return np.array(self.model.effortLimit, dtype=float)
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """Per-joint velocity limits from the URDF (nv,)."""
+        return np.array(self.model.velocityLimit, dtype=float)
+
+    def coordinate_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper limits of each joint coordinate (nv,), +-inf for continuous joints."""
+        lower = np.full(self.nv, -np.inf)
+        upper = np.full(self.nv, np.inf)
+        for i in range(1, self.model.njoints):
+            joint = self.model.joints[i]
+            if joint.nq == joint.nv:
+                lower[joint.idx_v] = self.model.lowerPositionLimit[joint.idx_q]
+                upper[joint.idx_v] = self.model.upperPositionLimit[joint.idx_q]
+        return lower, upper
+
+    def total_mass(self) -> float:
+        """Mass of the whole chain without payload, in [kg]."""
+        return float(sum(inertia.mass for inertia in self._original_inertias))
+
+    # ------------------------------------------------------------ coordinates
+    def coords_to_config(self, theta: np.ndarray) -> np.ndarray:
+        """Joint coordinates (nv,) (angles, positions) to a configuration (nq,)."""
+        if self.is_euclidean:
+            return np.array(theta, dtype=float)
+        return pin.integrate(self.model, self._q_neutral, np.asarray(theta, dtype=float))
+
+    def config_to_coords(self, q: np.ndarray) -> np.ndarray:
+        """Configuration (nq,) to joint coordinates (nv,); continuous angles in (-pi, pi]."""
+        if self.is_euclidean:
+            return np.array(q, dtype=float)
+        return pin.difference(self.model, self._q_neutral, q)
+
+    def integrate(self, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
+        """Configuration reached from ``q`` by the tangent displacement ``dv`` (nv,)."""
+        if self.is_euclidean:
+            return q + dv
+        return pin.integrate(self.model, q, dv)
+
+    def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+        """Tangent vector (nv,) from ``q0`` to ``q1``."""
+        if self.is_euclidean:
+            return q1 - q0
+        return pin.difference(self.model, q0, q1)
+
+    # --------------------------------------------------------------- dynamics
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia M(q) (nv, nv), symmetric, by CRBA."""
+        return pin.crba(self.model, self.data, q)
+
+    def nle(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """C(q, q') q' + G(q) (nv,), by RNEA with zero acceleration."""
+        return pin.nonLinearEffects(self.model, self.data, q, v)
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """Generalized gravity G(q) (nv,)."""
+        return pin.computeGeneralizedGravity(self.model, self.data, q)
+
+    def aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Forward dynamics q'' (nv,) by the Articulated Body Algorithm."""
+        return pin.aba(self.model, self.data, q, v, tau)
+
+    def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        """Kinetic energy 1/2 q'^T M q' in [J]."""
+        return float(pin.computeKineticEnergy(self.model, self.data, q, v))
+
+    def potential_energy(self, q: np.ndarray) -> float:
+        """Gravitational potential energy in [J]."""
+        return float(pin.computePotentialEnergy(self.model, self.data, q))
+
+    def frame_position(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
+        """World position (3,) of a frame (default: the end effector) at ``q``."""
+        fid = self.frame_id(frame or self.end_effector)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return np.array(self.data.oMf[fid].translation)
+
+    # ---------------------------------------------------------------- payload
+    def frame_id(self, frame: str) -> int:
+        """Index of a frame by name.
+
+        Raises:
+            FrameNameError: The model has no such frame.
+        """
+        if frame not in self.frame_names:
+            raise FrameNameError(frame, self.frame_names)
+        return int(self.model.getFrameId(frame))
+
+    def set_payload(self, payload: Payload | None) -> None:
+        """Attach a point-mass payload (replacing any previous one); ``None`` removes it.
+
+        The inertia of the joint that carries the frame becomes its original
+        inertia plus the point mass expressed in the joint frame
+        (``frame.placement * offset``, Pinocchio's ``SE3.act(Inertia)``).
+
+        Raises:
+            FrameNameError: Unknown frame.
+            ConfigurationError: Negative or non-finite mass, bad offset.
+        """
+        self.clear_payload()
+        if payload is None:
+            return
+        if not np.isfinite(payload.mass) or payload.mass < 0:
+            raise ConfigurationError(f"Payload mass must be finite and >= 0, got {payload.mass}")
+        offset = np.asarray(payload.offset, dtype=float)
+        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
+            raise ShapeError("payload offset", (3,), offset.shape)
+        frame = self.model.frames[self.frame_id(payload.frame)]
+        joint_id = frame.parentJoint
+        placement = frame.placement * pin.SE3(np.eye(3), offset)
+        point = pin.Inertia(float(payload.mass), np.zeros(3), np.zeros((3, 3)))
+        self.model.inertias[joint_id] = self._original_inertias[joint_id] + placement.act(point)
+        self.payload = payload
+
+    def clear_payload(self) -> None:
+        """Restore the original inertias (no payload)."""
+        for i, inertia in enumerate(self._original_inertias):
+            self.model.inertias[i] = pin.Inertia(inertia)
+        self.payload = None
+
+    # ---------------------------------------------------------------- visuals
+    def visual_model(self) -> pin.GeometryModel:
+        """Visual geometry of the (reduced) model, from the URDF.
+
+        Raises:
+            UnsupportedModelError: The robot was not built from a URDF.
+        """
+        if self.urdf_path is None:
+            raise UnsupportedModelError(f"Robot {self.name} has no URDF to take visuals from")
+        geom = pin.buildGeomFromUrdf(
+            self.full_model,
+            str(self.urdf_path),
+            pin.GeometryType.VISUAL,
+            package_dirs=[str(p) for p in self.package_dirs],
+        )
+        if self.locked_joints:
+            ids = [self.full_model.getJointId(n) for n in self.locked_joints]
+            _, geom = pin.buildReducedModel(self.full_model, geom, ids, self.q_lock)
+        return geom
+
+    # ---------------------------------------------------------------- helpers
+    def _check_q(self, q: np.ndarray, name: str) -> np.ndarray:
+        if q.shape != (self.nq,):
+            raise ShapeError(name, (self.nq,), q.shape)
+        return q
+
+    def _pick_end_effector(self, requested: str | None) -> str:
+        if requested is not None:
+            if requested not in self.frame_names:
+                raise FrameNameError(requested, self.frame_names)
+            return requested
+        last_joint = self.model.njoints - 1
+        on_last = [f.name for f in self.model.frames if f.parentJoint == last_joint]
+        preferred = [n for n in on_last if _EE_PATTERN.search(n)]
+        return (preferred or on_last)[-1]
+
+
+def _check_model(model: pin.Model, name: str) -> None:
+    if model.nv == 0:
+        raise UnsupportedModelError(f"Robot {name} has no actuated joint (nv = 0): nothing to control")
+    for i in range(1, model.njoints):
+        kind = model.joints[i].shortname()
+        if kind == "JointModelFreeFlyer":
+            raise UnsupportedModelError(
+                f"Robot {name} has a floating base (joint '{model.names[i]}' is a free flyer); "
+                "smnn_pin controls fixed-base chains only. Supported joint kinds: "
+                "revolute, prismatic, continuous"
+            )
+        if kind not in _SUPPORTED:
+            raise UnsupportedModelError(
+                f"Robot {name}: joint '{model.names[i]}' is a {kind}; supported joint kinds are "
+                "revolute, prismatic and continuous"
+            )
+
+
+def check_urdf(path: Path) -> None:
+    """Check that a URDF file exists and is well formed and valid (yourdfpy).
+
+    Raises:
+        URDFError: Missing file, unparsable XML, or invalid URDF (errors listed).
+    """
+    import yourdfpy
+
+    if not path.is_file():
+        raise URDFError(str(path), "file does not exist")
+    try:
+        urdf = yourdfpy.URDF.load(
+            str(path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False
+        )
+    except Exception as err:  # yourdfpy raises lxml and its own errors
+        raise URDFError(str(path), f"cannot be parsed: {err}") from err
+    if not urdf.validate():
+        errors = "; ".join(str(e) for e in urdf._errors)
+        raise URDFError(str(path), f"invalid URDF: {errors}")
+
+
+def _read_sidecar(path: Path) -> dict[str, Any]:
+    sidecar = path.with_suffix(".json")
+    if sidecar.is_file():
+        data: dict[str, Any] = json.loads(sidecar.read_text())
+        return data
+    return {}
+
+
+def _lock(
+    model: pin.Model, q_full: np.ndarray, locked: Iterable[str], lock_values: Mapping[str, float]
+) -> tuple[pin.Model, np.ndarray, np.ndarray]:
+    """Reduce ``model`` by locking joints; returns (reduced, q_lock_full, q_home_reduced)."""
+    locked = list(locked)
+    names = [model.names[i] for i in range(1, model.njoints)]
+    q_lock = np.array(q_full, dtype=float)
+    for joint_name in list(locked) + list(lock_values):
+        if joint_name not in names:
+            raise JointNameError(joint_name, names)
+    for joint_name, value in lock_values.items():
+        joint = model.joints[model.getJointId(joint_name)]
+        if joint.nq != 1:
+            raise ConfigurationError(f"Cannot set a scalar lock value on joint '{joint_name}'")
+        q_lock[joint.idx_q] = float(value)
+    if not locked:
+        return model, q_lock, q_lock
+    ids = [model.getJointId(n) for n in locked]
+    reduced = pin.buildReducedModel(model, ids, q_lock)
+    pieces = []
+    for i in range(1, reduced.njoints):
+        joint = model.joints[model.getJointId(reduced.names[i])]
+        pieces.append(q_lock[joint.idx_q : joint.idx_q + joint.nq])
+    q_home = np.concatenate(pieces) if pieces else np.zeros(0)
+    return reduced, q_lock, q_home
+
+
+def load_robot(
+    spec: str | Path,
+    *,
+    locked_joints: Sequence[str] = (),
+    lock_values: Mapping[str, float] | None = None,
+    package_dirs: Sequence[str | Path] = (),
+    end_effector: str | None = None,
+) -> Robot:
+    """Load a fixed-base robot.
+
+    Args:
+        spec: A path to a URDF file; the name of a URDF shipped in ``robots/``
+            (e.g. ``two_link_wai2003``); or an example-robot-data name
+            (``ur5``, ``panda``, ``z1``, ``xarm7``, ``so101``, ...).
+        locked_joints: Joints to lock (Pinocchio reduced model), e.g. Panda's fingers.
+        lock_values: Positions for locked joints; others are held at the
+            robot's home posture (SRDF reference posture, else neutral).
+        package_dirs: Extra folders for ``package://`` mesh URIs (a URDF's own
+            folder and its parent are always searched).
+        end_effector: End-effector frame name (default: guessed from the last joint).
+
+    Returns:
+        The robot.
+
+    Raises:
+        RobotNotFoundError: Unknown name (the message lists the valid ones).
+        URDFError: Missing or malformed URDF.
+        UnsupportedModelError: Floating base, unsupported joint, no joint.
+        JointNameError: A joint to lock does not exist.
+    """
+    lock_values = dict(lock_values or {})
+    text = str(spec)
+    path = Path(text).expanduser()
+    sidecar: dict[str, Any] = {}
+    if isinstance(spec, Path) or text.endswith(".urdf") or path.is_file():
+        urdf_path = path.resolve()
+        check_urdf(urdf_path)
+        dirs = [Path(p).resolve() for p in package_dirs] + [urdf_path.parent, urdf_path.parent.parent]
+        name, source = urdf_path.stem, str(urdf_path)
+        sidecar = _read_sidecar(urdf_path)
+        model = _build_from_urdf(urdf_path, dirs)
+        q_full = pin.neutral(model)
+    elif text in shipped_robots():
+        urdf_path = ROBOTS_DIR / f"{text}.urdf"
+        check_urdf(urdf_path)
+        dirs = [Path(p).resolve() for p in package_dirs] + [ROBOTS_DIR, ROBOTS_DIR.parent]
+        name, source = text, text
+        sidecar = _read_sidecar(urdf_path)
+        model = _build_from_urdf(urdf_path, dirs)
+        q_full = pin.neutral(model)
+    elif text in example_robot_data_arms():
+        from example_robot_data import robots_loader
+
+        loader_cls = robots_loader.ROBOTS[text]
+        if text in _FIXED_BASE_ARMS:
+            loader_cls = type(f"Fixed{loader_cls.__name__}", (loader_cls,), {"free_flyer": False})
+        loader = loader_cls()
+        urdf_path = Path(loader.df_path).resolve()
+        share = Path(loader.model_path).resolve().parent.parent
+        dirs = [Path(p).resolve() for p in package_dirs] + [share]
+        model = pin.Model(loader.robot.model)
+        q_full = np.array(loader.robot.q0, dtype=float)
+        name, source = text, f"example-robot-data:{text}"
+    else:
+        raise RobotNotFoundError(text, _valid_names())
+
+    if "gravity" in sidecar:
+        model.gravity.linear = np.asarray(sidecar["gravity"], dtype=float)
+    _check_model(model, name)
+    full_model = pin.Model(model)
+    reduced, q_lock, q_home = _lock(model, q_full, locked_joints, lock_values)
+    return Robot(
+        reduced,
+        name=name,
+        source=source,
+        urdf_path=urdf_path,
+        package_dirs=dirs,
+        full_model=full_model,
+        locked_joints=locked_joints,
+        q_lock=q_lock,
+        q_home=q_home,
+        end_effector=end_effector or sidecar.get("end_effector"),
+    )
+
+
+def _build_from_urdf(path: Path, package_dirs: Sequence[Path]) -> pin.Model:
+    try:
+        return pin.buildModelFromUrdf(str(path))
+    except Exception as err:  # Pinocchio raises ValueError/RuntimeError with parser text
+        raise URDFError(str(path), f"Pinocchio cannot build a model: {err}") from err

@@ -1,0 +1,246 @@
+"""Scenarios: plain data describing a run, built once, then simulated.
+
+Two families:
+
+* The paper's (SPEC "Scenario") on ``two_link_wai2003``: 1 rad sinusoid or
+  triangle of period 2 s on each joint; 1 kg added at the tip of link 2 at 2 s;
+  TL = 5 sin(5 t) N m on each joint from 6 s; Case 2 adds F = 12 q' + 0.5 sgn(q').
+* The generic one, for any other robot, with every rule scaled to the robot:
+
+  - reference: per-joint command ``center + A shape(t)`` (period 2 s) around the
+    home posture (SRDF reference posture, else neutral), with
+    ``A_j = min(amplitude, 0.8 * distance from center to the nearer joint limit)``
+    (amplitude default 0.5 rad or m; continuous joints take ``amplitude``);
+  - payload: ``payload_fraction`` (default 0.1) of the robot's total mass, a
+    point mass at the end-effector frame, from 2 s;
+  - gravity scale ``g_j``: max over the reference's path of |G_j(q)| on the
+    nominal model, floored at 10 % of the largest joint's (so joints that
+    gravity never loads still get a disturbance and friction);
+  - disturbance from 6 s: ``0.1 g_j sin(5 t)`` (the paper's 5 N m is about 10 %
+    of its shoulder's gravity load);
+  - Case 2 friction: viscous ``0.23 g_j`` N m s/rad and Coulomb ``0.01 g_j`` N m
+    (the paper's 12 and 0.5 relative to its 53 N m shoulder gravity load).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from .controllers import make_controller
+from .controllers.base import Controller
+from .exceptions import ConfigurationError, SimulationDiverged
+from .plant import Disturbance, Friction, PayloadEvent, Plant
+from .references import Command, Reference
+from .robot import Payload, Robot, load_robot
+from .simulate import SimulationResult, simulate
+
+PAPER_ROBOT = "two_link_wai2003"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything needed to run one closed loop, as plain data.
+
+    Attributes:
+        robot: Robot name or URDF path (see :func:`~smnn_pin.robot.load_robot`).
+        controller: Controller registry name (``ct``, ``pd``, ``smnn``, ``nn``, ...).
+        controller_options: Keyword options of the controller (gains, seed, ...).
+        reference: ``sinusoid``, ``triangle`` or ``constant``.
+        case: 1 (no friction) or 2 (friction).
+        horizon: Final time [s].
+        ts: Controller period [s].
+        substep: RK4 step [s].
+        seed: Seed for everything random (NN initialisation, sensor noise).
+        payload_time: When the payload is added [s] (None: never).
+        payload_mass: Payload [kg]; None: paper 1 kg, generic ``payload_fraction`` of the mass.
+        payload_fraction: Generic rule: payload as a fraction of the robot's mass.
+        disturbance_time: When TL switches on [s] (None: never).
+        disturbance_scale: Multiplies the disturbance amplitude (1 = the rule's).
+        friction_scale: Multiplies the Case 2 friction (1 = the rule's).
+        amplitude: Generic reference amplitude [rad]; paper: 1 rad.
+        torque_limit: None, ``"urdf"`` or number(s) [N m], applied by the plant.
+        locked_joints: Joints to lock out of the model.
+        package_dirs: Extra folders for ``package://`` URIs.
+        wn: Reference-model natural frequency [rad/s].
+    """
+
+    robot: str = PAPER_ROBOT
+    controller: str = "ct"
+    controller_options: dict[str, Any] = field(default_factory=dict)
+    reference: str = "sinusoid"
+    case: int = 1
+    horizon: float = 10.0
+    ts: float = 1e-3
+    substep: float = 1e-4
+    seed: int = 0
+    payload_time: float | None = 2.0
+    payload_mass: float | None = None
+    payload_fraction: float = 0.1
+    disturbance_time: float | None = 6.0
+    disturbance_scale: float = 1.0
+    friction_scale: float = 1.0
+    amplitude: float | None = None
+    torque_limit: Any = None
+    locked_joints: tuple[str, ...] = ()
+    package_dirs: tuple[str, ...] = ()
+    wn: float = 10.0
+
+    def __post_init__(self) -> None:
+        if self.case not in (1, 2):
+            raise ConfigurationError(f"case must be 1 (no friction) or 2 (friction), got {self.case}")
+        if self.reference not in ("sinusoid", "triangle", "constant"):
+            raise ConfigurationError(
+                f'Unknown reference "{self.reference}"; valid references: constant, sinusoid, triangle'
+            )
+        for name in ("payload_fraction", "disturbance_scale", "friction_scale"):
+            val = getattr(self, name)
+            if not (np.isfinite(val) and val >= 0):
+                raise ConfigurationError(f"{name} must be finite and >= 0, got {val}")
+        if self.payload_mass is not None and not (np.isfinite(self.payload_mass) and self.payload_mass >= 0):
+            raise ConfigurationError(f"payload_mass must be finite and >= 0, got {self.payload_mass}")
+
+    @property
+    def is_paper(self) -> bool:
+        """True on the paper's arm, where the paper's numbers apply."""
+        return self.robot == PAPER_ROBOT
+
+    def with_(self, **changes: Any) -> Scenario:
+        """A copy with some fields changed."""
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form, for result files."""
+        d = asdict(self)
+        d["locked_joints"] = list(self.locked_joints)
+        d["package_dirs"] = list(self.package_dirs)
+        return d
+
+
+@dataclass
+class Built:
+    """A scenario turned into objects: the nominal robot, plant, reference, controller."""
+
+    scenario: Scenario
+    robot: Robot
+    plant: Plant
+    reference: Reference
+    controller: Controller
+    rules: dict[str, Any]
+
+
+def default_locked_joints(robot: str) -> tuple[str, ...]:
+    """Joints we lock by default (grippers), so a named arm is just its arm."""
+    if robot.startswith("panda"):
+        return ("panda_finger_joint1", "panda_finger_joint2")
+    return ()
+
+
+def gravity_scale(robot: Robot, reference: Reference, n_points: int = 41) -> np.ndarray:
+    """g_j: max |G_j| along the reference's command path, floored at 10 % of the max."""
+    t = np.linspace(0.0, reference.command.period, n_points)
+    path = reference.command(t)
+    g = np.zeros(robot.nv)
+    for theta in path:
+        g = np.maximum(g, np.abs(robot.gravity(robot.coords_to_config(theta))))
+    top = g.max()
+    if top <= 0:
+        top = 1.0
+    return np.maximum(g, 0.1 * top)
+
+
+def generic_reference(robot: Robot, kind: str, amplitude: float, wn: float) -> Reference:
+    """The generic rule's reference (see module docstring)."""
+    center = robot.config_to_coords(robot.q_home)
+    lower, upper = robot.coordinate_limits()
+    center = np.where(np.isfinite(lower) & np.isfinite(upper), np.clip(center, lower, upper), center)
+    room = np.minimum(center - lower, upper - center)
+    amp = np.where(np.isfinite(room), np.minimum(amplitude, 0.8 * room), amplitude)
+    return Reference(Command(kind, amp, center, period=2.0), wn=wn)
+
+
+def build(scenario: Scenario) -> Built:
+    """Load the robot, make the plant, reference and controller of a scenario."""
+    locked = scenario.locked_joints or default_locked_joints(scenario.robot)
+    nominal = load_robot(scenario.robot, locked_joints=locked, package_dirs=scenario.package_dirs)
+    nv = nominal.nv
+    rules: dict[str, Any] = {}
+    if scenario.is_paper:
+        amp = 1.0 if scenario.amplitude is None else scenario.amplitude
+        reference = Reference(Command(scenario.reference, np.full(nv, amp), np.zeros(nv)), wn=scenario.wn)
+        payload_mass = 1.0 if scenario.payload_mass is None else scenario.payload_mass
+        dist_amp = np.full(nv, 5.0)
+        friction = Friction.paper_case2(nv)
+        rules["family"] = "paper"
+    else:
+        amp = 0.5 if scenario.amplitude is None else scenario.amplitude
+        reference = generic_reference(nominal, scenario.reference, amp, scenario.wn)
+        mass = nominal.total_mass()
+        payload_mass = (
+            scenario.payload_fraction * mass if scenario.payload_mass is None else scenario.payload_mass
+        )
+        g = gravity_scale(nominal, reference)
+        dist_amp = 0.1 * g
+        friction = Friction.create(nv, 0.23 * g, 0.01 * g)
+        rules.update(family="generic", gravity_scale=g.tolist(), robot_mass=mass)
+    scale = scenario.friction_scale
+    friction = Friction(friction.viscous * scale, friction.coulomb * scale)
+    events = []
+    if scenario.payload_time is not None and payload_mass > 0:
+        events.append(PayloadEvent(scenario.payload_time, Payload(payload_mass, nominal.end_effector)))
+    disturbance = None
+    if scenario.disturbance_time is not None and scenario.disturbance_scale > 0:
+        amplitude = dist_amp * scenario.disturbance_scale
+        disturbance = Disturbance.create(nv, amplitude, 5.0, scenario.disturbance_time)
+    plant = Plant(
+        nominal.copy(),
+        friction=friction if scenario.case == 2 else None,
+        disturbance=disturbance,
+        payload_events=events,
+        torque_limit=scenario.torque_limit,
+    )
+    options = dict(scenario.controller_options)
+    controller = make_controller(scenario.controller, nominal, **_with_seed(scenario, options))
+    return Built(scenario, nominal, plant, reference, controller, rules)
+
+
+def _with_seed(scenario: Scenario, options: dict[str, Any]) -> dict[str, Any]:
+    """Pass the scenario's seed to controllers that take one (``uses_seed = True``)."""
+    from .controllers import REGISTRY
+
+    if getattr(REGISTRY.get(scenario.controller), "uses_seed", False):
+        options.setdefault("seed", scenario.seed)
+    return options
+
+
+def run(scenario: Scenario, *, raise_on_divergence: bool = False, sensor: Any = None) -> SimulationResult:
+    """Build and simulate a scenario.
+
+    Args:
+        scenario: The scenario.
+        raise_on_divergence: Re-raise :class:`SimulationDiverged`; by default the
+            partial result (``diverged = True``) is returned so studies can report it.
+        sensor: Optional measurement model.
+
+    Returns:
+        The result, its ``config`` holding the scenario and the scaling rules.
+    """
+    built = build(scenario)
+    extra = {"scenario": scenario.to_dict(), "rules": built.rules, "seed": scenario.seed}
+    try:
+        return simulate(
+            built.plant,
+            built.controller,
+            built.reference,
+            horizon=scenario.horizon,
+            ts=scenario.ts,
+            substep=scenario.substep,
+            sensor=sensor,
+            extra_config=extra,
+        )
+    except SimulationDiverged as err:
+        if raise_on_divergence or err.result is None:
+            raise
+        return err.result  # type: ignore[no-any-return]
