@@ -44,6 +44,16 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--lam", type=parse_floats, default=None, help="lam [1/s], scalar or per joint")
     p.add_argument(
+        "--eta", type=parse_floats, default=None, help="SMNN learning rates eta1..eta5 (paper: 45,45,5,5,48)"
+    )
+    p.add_argument("--hidden", type=int, default=None, help="SMNN hidden neurons (paper: 20)")
+    p.add_argument(
+        "--torque-map",
+        default=None,
+        choices=["nominal", "identity"],
+        help="SMNN torque map: tau = Mbar(q) U (nominal, the default) or tau = U (identity)",
+    )
+    p.add_argument(
         "--amplitude",
         type=float,
         default=None,
@@ -69,6 +79,12 @@ def controller_options(args: argparse.Namespace) -> dict[str, Any]:
     options: dict[str, Any] = {}
     if args.lam is not None:
         options["lam"] = args.lam[0] if len(args.lam) == 1 else np.array(args.lam)
+    if args.eta is not None:
+        options["eta"] = args.eta
+    if args.hidden is not None:
+        options["hidden"] = args.hidden
+    if args.torque_map is not None:
+        options["torque_map"] = args.torque_map
     return options
 
 

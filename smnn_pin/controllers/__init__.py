@@ -9,11 +9,15 @@ from ..robot import Robot
 from .base import Controller
 from .computed_torque import ComputedTorque
 from .pd_gravity import PDGravity
+from .rbf import RBFNetwork
+from .smnn import SMNN, NNOnly
 
 #: Name -> factory(robot, **options). Other modules register theirs here.
 REGISTRY: dict[str, Callable[..., Controller]] = {
     "ct": ComputedTorque,
     "pd": PDGravity,
+    "smnn": SMNN,
+    "nn": NNOnly,
 }
 
 
@@ -31,4 +35,13 @@ def make_controller(name: str, robot: Robot, **options: Any) -> Controller:
         raise ConfigurationError(f'Bad options for controller "{name}": {err}') from err
 
 
-__all__ = ["REGISTRY", "ComputedTorque", "Controller", "PDGravity", "make_controller"]
+__all__ = [
+    "REGISTRY",
+    "SMNN",
+    "ComputedTorque",
+    "Controller",
+    "NNOnly",
+    "PDGravity",
+    "RBFNetwork",
+    "make_controller",
+]

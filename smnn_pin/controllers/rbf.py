@@ -1,0 +1,101 @@
+"""The RBF network of the SMNN controller (paper Eq. 8).
+
+    y = W Q(V e),   Q_j = exp(-(x_j - m_j)^2 / s_j^2),   x = V e
+
+with V (k, n), W (n_out, k), centres m (k,) and widths s (k,). The three
+Jacobians of Q at the current estimates are diagonal k x k matrices; we keep
+their diagonals as (k,) vectors:
+
+    Q_V = dQ/dx = diag(-2 (x_j - m_j) / s_j^2 Q_j)
+    Q_m = dQ/dm = diag(+2 (x_j - m_j) / s_j^2 Q_j)
+    Q_S = dQ/ds = diag(+2 (x_j - m_j)^2 / s_j^3 Q_j)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from ..exceptions import ConfigurationError, ShapeError
+
+
+class RBFEval(NamedTuple):
+    """One evaluation of the network at an input e.
+
+    Attributes:
+        x: Hidden-layer input V e (k,).
+        q: Hidden outputs Q (k,).
+        y: Network output W Q (n_out,).
+        q_v: Diagonal of Q_V = dQ/dx (k,).
+        q_m: Diagonal of Q_m = dQ/dm (k,).
+        q_s: Diagonal of Q_S = dQ/ds (k,).
+    """
+
+    x: np.ndarray
+    q: np.ndarray
+    y: np.ndarray
+    q_v: np.ndarray
+    q_m: np.ndarray
+    q_s: np.ndarray
+
+
+@dataclass
+class RBFNetwork:
+    """Parameters of the RBF network (mutable: the adaptation laws update them).
+
+    Attributes:
+        W: Output weights (n_out, k).
+        V: Input weights (k, n_in).
+        m: Centres (k,).
+        s: Widths (k,), never zero (see :mod:`smnn_pin.controllers.smnn`).
+    """
+
+    W: np.ndarray
+    V: np.ndarray
+    m: np.ndarray
+    s: np.ndarray
+
+    def __post_init__(self) -> None:
+        k = self.m.shape[0] if self.m.ndim == 1 else -1
+        if self.m.ndim != 1 or self.s.shape != (k,):
+            raise ShapeError("RBF centres/widths", "(k,), (k,)", (self.m.shape, self.s.shape))
+        if self.V.ndim != 2 or self.V.shape[0] != k:
+            raise ShapeError("RBF V", f"({k}, n_in)", self.V.shape)
+        if self.W.ndim != 2 or self.W.shape[1] != k:
+            raise ShapeError("RBF W", f"(n_out, {k})", self.W.shape)
+        if np.any(self.s == 0):
+            raise ConfigurationError("RBF widths s must be nonzero")
+
+    @classmethod
+    def random(cls, n_in: int, n_hidden: int, n_out: int, rng: np.random.Generator) -> RBFNetwork:
+        """SPEC's initialisation, drawn in this order: W, V, m ~ U(-1, 1), s ~ U(0.5, 1.5)."""
+        w = rng.uniform(-1.0, 1.0, size=(n_out, n_hidden))
+        v = rng.uniform(-1.0, 1.0, size=(n_hidden, n_in))
+        m = rng.uniform(-1.0, 1.0, size=n_hidden)
+        s = rng.uniform(0.5, 1.5, size=n_hidden)
+        return cls(w, v, m, s)
+
+    def copy(self) -> RBFNetwork:
+        """Deep copy."""
+        return RBFNetwork(self.W.copy(), self.V.copy(), self.m.copy(), self.s.copy())
+
+    @property
+    def n_hidden(self) -> int:
+        """Number of hidden neurons k."""
+        return int(self.m.shape[0])
+
+    def evaluate(self, e: np.ndarray) -> RBFEval:
+        """Output and Jacobian diagonals at input ``e`` (Eq. 8)."""
+        x = self.V @ e
+        d = x - self.m
+        inv_s2 = 1.0 / (self.s * self.s)
+        q = np.exp(-d * d * inv_s2)  # Eq. 8: Q_j = exp(-(x_j - m_j)^2 / s_j^2)
+        g = 2.0 * d * inv_s2 * q
+        return RBFEval(x, q, self.W @ q, -g, g, g * d / self.s)
+
+    def output(self, e: np.ndarray) -> np.ndarray:
+        """Y = W Q(V e)."""
+        d = self.V @ e - self.m
+        return self.W @ np.exp(-d * d / (self.s * self.s))
