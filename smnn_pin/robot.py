@@ -276,15 +276,19 @@ class Robot:
             FrameNameError: Unknown frame.
             ConfigurationError: Negative or non-finite mass, bad offset.
         """
-        self.clear_payload()
         if payload is None:
+            self.clear_payload()
             return
+        # Check everything before touching the model: a bad call changes nothing.
         if not np.isfinite(payload.mass) or payload.mass < 0:
             raise ConfigurationError(f"Payload mass must be finite and >= 0, got {payload.mass}")
         offset = np.asarray(payload.offset, dtype=float)
-        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
+        if offset.shape != (3,):
             raise ShapeError("payload offset", (3,), offset.shape)
+        if not np.all(np.isfinite(offset)):
+            raise ConfigurationError(f"Payload offset must be finite, got {offset.tolist()}")
         frame = self.model.frames[self.frame_id(payload.frame)]
+        self.clear_payload()
         joint_id = frame.parentJoint
         placement = frame.placement * pin.SE3(np.eye(3), offset)
         point = pin.Inertia(float(payload.mass), np.zeros(3), np.zeros((3, 3)))
@@ -358,10 +362,19 @@ def check_urdf(path: Path) -> None:
     Raises:
         URDFError: Missing file, unparsable XML, or invalid URDF (errors listed).
     """
+    import xml.etree.ElementTree as ET
+
     import yourdfpy
 
     if not path.is_file():
         raise URDFError(str(path), "file does not exist")
+    # yourdfpy silently recovers from broken XML, so parse strictly first.
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as err:
+        raise URDFError(str(path), f"malformed XML: {err}") from err
+    if root.tag != "robot":
+        raise URDFError(str(path), f"the root element is <{root.tag}>, a URDF's is <robot>")
     try:
         urdf = yourdfpy.URDF.load(
             str(path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False

@@ -1,0 +1,85 @@
+"""Shared fixtures: robots loaded once per module, tiny URDFs, figure clean-up."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pytest
+
+from smnn_pin.robot import Robot, load_robot
+
+#: Inertial block of a unit-ish link, reused by the tiny URDFs below.
+_INERTIAL = (
+    "<inertial><origin xyz='{x} 0 0'/><mass value='{m}'/>"
+    "<inertia ixx='0.01' ixy='0' ixz='0' iyy='0.01' iyz='0' izz='0.01'/></inertial>"
+)
+
+
+def _link(name: str, mass: float = 1.0, x: float = 0.5) -> str:
+    """URDF text of a link with a small inertia and its centre of mass at (x, 0, 0)."""
+    return f"<link name='{name}'>{_INERTIAL.format(x=x, m=mass)}</link>"
+
+
+def _joint(name: str, kind: str, parent: str, child: str, extra: str = "") -> str:
+    """URDF text of a joint about y, at the parent's origin."""
+    return (
+        f"<joint name='{name}' type='{kind}'><parent link='{parent}'/><child link='{child}'/>"
+        f"<axis xyz='0 1 0'/>{extra}</joint>"
+    )
+
+
+def _robot_xml(name: str, *parts: str) -> str:
+    """A whole URDF document."""
+    return f"<?xml version='1.0'?><robot name='{name}'><link name='base'/>{''.join(parts)}</robot>"
+
+
+@pytest.fixture
+def write_urdf(tmp_path: Path) -> Callable[[str, str], Path]:
+    """Write URDF text into ``tmp_path/<name>.urdf`` and return the path."""
+
+    def write(name: str, text: str) -> Path:
+        path = tmp_path / f"{name}.urdf"
+        path.write_text(text)
+        return path
+
+    return write
+
+
+@pytest.fixture
+def continuous_urdf(write_urdf: Callable[[str, str], Path]) -> Path:
+    """A one-link pendulum on a continuous joint (Pinocchio: nq = 2, nv = 1)."""
+    text = _robot_xml(
+        "pendulum_continuous",
+        _link("bob", 1.0, 0.5),
+        _joint("spin", "continuous", "base", "bob", "<limit effort='10' velocity='10'/>"),
+    )
+    return write_urdf("pendulum_continuous", text)
+
+
+@pytest.fixture(scope="module")
+def two_link() -> Robot:
+    """The paper's arm, loaded once per test module (tests must not mutate it)."""
+    return load_robot("two_link_wai2003")
+
+
+@pytest.fixture(scope="module")
+def ur5() -> Robot:
+    """UR5 from example-robot-data (offline), loaded once per test module."""
+    return load_robot("ur5")
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    """A seeded generator, fresh per test."""
+    return np.random.default_rng(20030425)
+
+
+@pytest.fixture(autouse=True)
+def close_figures():
+    """Close every matplotlib figure a test opened (only if pyplot was imported)."""
+    yield
+    if "matplotlib.pyplot" in sys.modules:
+        sys.modules["matplotlib.pyplot"].close("all")
