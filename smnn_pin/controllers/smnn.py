@@ -116,7 +116,7 @@ class SMNN(Controller):
         s_min: float = 1e-3,
     ):
         super().__init__(robot)
-        self.lam = as_joint_vector(lam, self.nv, "lam")
+        self.lam = as_joint_vector(lam, self.nv, "lam", nonnegative=False)
         if np.any(self.lam <= 0):
             raise ConfigurationError(f"lam must be > 0, got {self.lam.tolist()}")
         self.eta = check_eta(eta)
