@@ -127,7 +127,8 @@ class Plant:
     """The simulated (true) system.
 
     Args:
-        robot: The *true* robot; the plant takes its own copy.
+        robot: The *true* robot; the plant takes its own copy. A payload it
+            carries is part of the plant from t = 0 (events may change it).
         friction: Joint friction, or None.
         disturbance: Disturbance torque, or None.
         payload_events: Payload changes in time order.
@@ -148,15 +149,20 @@ class Plant:
         torque_limit: Any = None,
     ):
         self.robot = robot.copy()
-        self.robot.clear_payload()
+        #: Payload the true robot carries at t = 0 (restored by :meth:`reset`).
+        self.initial_payload = robot.payload
         self.nv = robot.nv
         self.friction = friction
         self.disturbance = disturbance
         self.payload_events = tuple(sorted(payload_events, key=lambda e: e.t))
-        for sig, obj in (("friction", friction), ("disturbance", disturbance)):
-            arr = None if obj is None else (obj.viscous if sig == "friction" else obj.amplitude)
-            if arr is not None and arr.shape != (self.nv,):
-                raise ShapeError(sig, (self.nv,), arr.shape)
+        arrays = {}
+        if friction is not None:
+            arrays.update({"viscous friction": friction.viscous, "Coulomb friction": friction.coulomb})
+        if disturbance is not None:
+            arrays["disturbance amplitude"] = disturbance.amplitude
+        for label, arr in arrays.items():
+            if np.shape(arr) != (self.nv,):
+                raise ShapeError(label, (self.nv,), np.shape(arr))
         self.torque_limit_spec = torque_limit
         if torque_limit is None:
             self.torque_limit: np.ndarray | None = None
@@ -172,7 +178,7 @@ class Plant:
                 )
             self.torque_limit = limit
         else:
-            limit = as_joint_vector(torque_limit, self.nv, "torque limit")
+            limit = as_joint_vector(torque_limit, self.nv, "torque limit", nonnegative=False)
             if np.any(limit <= 0):
                 raise ConfigurationError(f"torque limit must be > 0, got {limit.tolist()}")
             self.torque_limit = limit
@@ -180,9 +186,16 @@ class Plant:
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
-        """Back to the start: no payload, no event applied."""
-        self.robot.clear_payload()
+        """Back to the start: the initial payload (if any), no event applied."""
+        self.robot.set_payload(self.initial_payload)
         self._next_event = 0
+
+    def scheduled_events(self) -> list[tuple[float, str]]:
+        """(time, label) of every planned change: payload events and the disturbance switch-on."""
+        planned = [(float(e.t), e.describe()) for e in self.payload_events]
+        if self.disturbance is not None:
+            planned.append((float(self.disturbance.t_on), "disturbance on"))
+        return sorted(planned, key=lambda item: item[0])
 
     def apply_events(self, t: float) -> list[str]:
         """Apply the payload events due at or before ``t``; return their labels."""
@@ -282,6 +295,7 @@ class Plant:
         limit = self.torque_limit
         return {
             "robot": self.robot.source,
+            "initial_payload": None if self.initial_payload is None else self.initial_payload.to_dict(),
             "friction": None if self.friction is None else self.friction.to_dict(),
             "disturbance": None if self.disturbance is None else self.disturbance.to_dict(),
             "payload_events": [e.to_dict() for e in self.payload_events],

@@ -1,0 +1,249 @@
+"""The plant: RK4 integration, energy, friction, disturbance, events, torque limits."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from smnn_pin.exceptions import ConfigurationError, ShapeError
+from smnn_pin.plant import Disturbance, Friction, PayloadEvent, Plant, as_joint_vector
+from smnn_pin.robot import Payload, load_robot
+
+H = 1e-4
+
+
+def energy(robot, q, v):
+    return robot.kinetic_energy(q, v) + robot.potential_energy(q)
+
+
+def test_energy_conserved_two_link(two_link):
+    """No friction, zero torque, RK4 at h = 0.1 ms: |E(5 s) - E(0)| <= 1e-8 |E(0)|.
+
+    Starts from a non-equilibrium pose so the arm swings through large angles
+    (the point masses make E purely translational kinetic plus potential).
+    """
+    plant = Plant(two_link)
+    q0, v0 = np.array([0.3, 0.8]), np.zeros(2)
+    e0 = energy(plant.robot, q0, v0)
+    q, v, swing, worst = q0, v0, 0.0, 0.0
+    for k in range(50):  # 50 x 0.1 s = 5 s, checking along the way
+        q, v = plant.advance(0.1 * k, q, v, np.zeros(2), 1000, H)
+        worst = max(worst, abs(energy(plant.robot, q, v) - e0))
+        swing = max(swing, np.abs(q - q0).max())
+    assert swing > 1.0  # it really moved
+    assert worst <= 1e-8 * abs(e0)
+
+
+def test_energy_conserved_continuous_joints():
+    """The same on the manifold integrator (RUBX joints: q = (cos, sin) pairs), over 2 s."""
+    robot = load_robot("double_pendulum_continuous")
+    plant = Plant(robot)
+    q0, v0 = robot.coords_to_config(np.array([2.0, -1.0])), np.array([0.5, 0.0])
+    e0 = energy(robot, q0, v0)
+    q, v = plant.advance(0.0, q0, v0, np.zeros(2), 20000, H)
+    assert np.abs(robot.difference(q0, q)).max() > 0.5
+    np.testing.assert_allclose(q[0::2] ** 2 + q[1::2] ** 2, 1.0, atol=1e-12)
+    assert abs(energy(robot, q, v) - e0) <= 1e-8 * abs(e0)
+
+
+def test_rk4_is_fourth_order(two_link):
+    """Halving h divides the 0.5 s endpoint error by ~16 (reference: h / 16)."""
+    plant = Plant(two_link)
+    q0, v0, tau = np.array([0.3, 0.8]), np.array([0.5, -1.0]), np.array([10.0, -3.0])
+    ref_q, _ = plant.advance(0.0, q0, v0, tau, 800, 0.5 / 800)
+    errors = [np.abs(plant.advance(0.0, q0, v0, tau, n, 0.5 / n)[0] - ref_q).max() for n in (25, 50)]
+    assert 13 < errors[0] / errors[1] < 19
+
+
+def test_manifold_rk4_equals_rk4_on_angles():
+    """Continuous joints (SO(2), abelian): RK4 on the manifold equals RK4 on the angles.
+
+    ``double_pendulum_continuous`` and ``double_pendulum`` are the same arm with
+    RUBX and RX joints; 0.5 s from the same state must agree to rounding.
+    """
+    cont, rev = load_robot("double_pendulum_continuous"), load_robot("double_pendulum")
+    theta, v, tau = np.array([2.0, -1.0]), np.array([0.5, 0.0]), np.array([0.01, -0.02])
+    qc, vc = Plant(cont).advance(0.0, cont.coords_to_config(theta), v, tau, 5000, H)
+    qr, vr = Plant(rev).advance(0.0, theta, v, tau, 5000, H)
+    assert np.abs(qr - theta).max() > 1.0
+    wrapped = np.angle(np.exp(1j * (cont.config_to_coords(qc) - qr)))
+    np.testing.assert_allclose(wrapped, 0.0, atol=1e-11)
+    np.testing.assert_allclose(vc, vr, atol=1e-11)
+
+
+def test_advance_matches_generic_rk4(two_link):
+    """The specialised RK4 (q increment folded) equals a textbook RK4 on (q, v) to rounding."""
+    plant = Plant(two_link)
+    model, data = plant.robot.model, plant.robot.data
+    q, v, tau = np.array([0.3, 0.8]), np.array([0.5, -1.0]), np.array([10.0, -3.0])
+
+    def f(x):
+        return np.concatenate([x[2:], pin.aba(model, data, x[:2], x[2:], tau)])
+
+    x = np.concatenate([q, v])
+    for _ in range(100):
+        k1 = f(x)
+        k2 = f(x + 0.5 * H * k1)
+        k3 = f(x + 0.5 * H * k2)
+        k4 = f(x + H * k3)
+        x = x + H / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    q1, v1 = plant.advance(0.0, q, v, tau, 100, H)
+    np.testing.assert_allclose(q1, x[:2], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(v1, x[2:], rtol=0, atol=1e-12)
+
+
+def test_viscous_friction_dissipates(two_link):
+    """DE/dt = -q'^T F(q') <= 0: energy decreases monotonically under friction alone."""
+    plant = Plant(two_link, friction=Friction.paper_case2())
+    q, v = np.array([0.3, 0.8]), np.array([1.0, -1.0])
+    energies = [energy(plant.robot, q, v)]
+    for k in range(20):
+        q, v = plant.advance(0.01 * k, q, v, np.zeros(2), 100, H)
+        energies.append(energy(plant.robot, q, v))
+    assert np.all(np.diff(energies) < 0)
+
+
+def test_acceleration_subtracts_friction_and_disturbance(two_link):
+    friction = Friction.create(2, viscous=[12.0, 3.0], coulomb=0.5)
+    dist = Disturbance.create(2, [5.0, -2.0], omega=5.0, t_on=6.0)
+    plant = Plant(two_link, friction=friction, disturbance=dist)
+    q, v, tau = np.array([0.1, 0.2]), np.array([0.4, -0.3]), np.array([20.0, 5.0])
+    f = np.array([12.0 * 0.4 + 0.5, 3.0 * -0.3 - 0.5])
+    np.testing.assert_allclose(friction.torque(v), f, rtol=1e-15)
+    np.testing.assert_allclose(plant.acceleration(1.0, q, v, tau), two_link.aba(q, v, tau - f), rtol=1e-12)
+    tl = np.array([5.0, -2.0]) * np.sin(5.0 * 7.0)
+    np.testing.assert_allclose(
+        plant.acceleration(7.0, q, v, tau), two_link.aba(q, v, tau - f - tl), rtol=1e-12
+    )
+    assert dist.torque(5.999) is None
+    np.testing.assert_allclose(dist.torque(6.0), np.array([5.0, -2.0]) * np.sin(30.0))
+
+
+def test_paper_case2_friction():
+    friction = Friction.paper_case2()
+    np.testing.assert_array_equal(friction.viscous, [12.0, 12.0])
+    np.testing.assert_array_equal(friction.coulomb, [0.5, 0.5])
+    np.testing.assert_array_equal(friction.torque(np.array([2.0, -1.0])), [24.5, -12.5])
+    np.testing.assert_array_equal(friction.torque(np.zeros(2)), [0.0, 0.0])
+
+
+def test_disturbance_acts_from_t_on(two_link):
+    """Up to t_on the plant is the undisturbed one exactly; after it, TL moves the arm."""
+    dist = Disturbance.create(2, 5.0, omega=5.0, t_on=0.05)
+    plant, quiet = Plant(two_link, disturbance=dist), Plant(two_link)
+    q, v, tau = np.array([0.3, 0.8]), np.zeros(2), np.zeros(2)
+    before = plant.advance(0.0, q, v, tau, 500, H)
+    np.testing.assert_array_equal(before[0], quiet.advance(0.0, q, v, tau, 500, H)[0])
+    after = plant.advance(0.05, *before, tau, 500, H)
+    quiet_after = quiet.advance(0.05, *before, tau, 500, H)
+    assert np.abs(after[0] - quiet_after[0]).max() > 1e-4
+    # Across t_on in one call, RK4 meets the switch inside its stages: same result to O(h |TL|).
+    whole = plant.advance(0.0, q, v, tau, 1000, H)
+    np.testing.assert_allclose(whole[0], after[0], atol=1e-5)
+
+
+# ---------------------------------------------------------------- payload
+def test_payload_events_and_reset(two_link):
+    event = PayloadEvent(2.0, Payload(1.0, "tip2"))
+    plant = Plant(two_link, payload_events=[PayloadEvent(5.0, None), event])
+    assert [e.t for e in plant.payload_events] == [2.0, 5.0]  # sorted
+    q = np.zeros(2)
+    assert plant.apply_events(1.999) == []
+    assert plant.apply_events(2.0) == ["payload 1 kg at tip2"]
+    assert plant.robot.mass_matrix(q)[1, 1] == pytest.approx(3.3)
+    assert plant.apply_events(3.0) == []
+    assert plant.apply_events(5.0) == ["payload removed"]
+    assert plant.robot.mass_matrix(q)[1, 1] == pytest.approx(2.3)
+    plant.apply_events(3.0)
+    plant.reset()
+    assert plant.robot.payload is None
+    assert plant.apply_events(10.0) == ["payload 1 kg at tip2", "payload removed"]
+    assert two_link.payload is None  # the plant works on its own copy
+
+
+def test_plant_keeps_the_payload_of_the_robot_it_is_given(two_link):
+    """A true robot that already carries a payload is simulated with it, also after reset."""
+    true = two_link.copy()
+    true.set_payload(Payload(1.0, "tip2"))
+    plant = Plant(true)
+    with_event = Plant(two_link, payload_events=[PayloadEvent(0.0, Payload(1.0, "tip2"))])
+    plant.reset()
+    with_event.reset()
+    with_event.apply_events(0.0)
+    q, v, tau = np.array([0.3, 0.8]), np.zeros(2), np.zeros(2)
+    np.testing.assert_array_equal(
+        plant.advance(0.0, q, v, tau, 100, H)[0], with_event.advance(0.0, q, v, tau, 100, H)[0]
+    )
+    assert plant.to_dict()["initial_payload"] == {"mass": 1.0, "frame": "tip2", "offset": [0.0, 0.0, 0.0]}
+
+
+def test_scheduled_events(two_link):
+    plant = Plant(
+        two_link,
+        disturbance=Disturbance.create(2, 5.0, t_on=6.0),
+        payload_events=[PayloadEvent(2.0, Payload(1.0, "tip2"))],
+    )
+    assert plant.scheduled_events() == [(2.0, "payload 1 kg at tip2"), (6.0, "disturbance on")]
+
+
+# ----------------------------------------------------------------- limits
+def test_torque_limits(two_link):
+    assert Plant(two_link).limit(np.array([1e6, -1e6])).tolist() == [1e6, -1e6]
+    urdf = Plant(two_link, torque_limit="urdf")
+    np.testing.assert_array_equal(urdf.torque_limit, [1000.0, 1000.0])
+    np.testing.assert_array_equal(urdf.limit(np.array([1500.0, -2000.0])), [1000.0, -1000.0])
+    given = Plant(two_link, torque_limit=[50.0, 20.0])
+    np.testing.assert_array_equal(given.limit(np.array([60.0, -10.0])), [50.0, -10.0])
+    np.testing.assert_array_equal(Plant(two_link, torque_limit=30).torque_limit, [30.0, 30.0])
+
+
+@pytest.mark.parametrize(
+    "limit, error, message",
+    [
+        ("max", ConfigurationError, 'torque_limit must be None, "urdf" or numbers, got "max"'),
+        (-5.0, ConfigurationError, "torque limit must be > 0, got [-5.0, -5.0]"),
+        ([10.0, 0.0], ConfigurationError, "torque limit must be > 0, got [10.0, 0.0]"),
+        ([1.0, np.nan], ConfigurationError, "torque limit must be finite, got [1.0, nan]"),
+        ([1.0, 2.0, 3.0], ShapeError, "Expected torque limit to have shape () or (2,) but got (3,)"),
+    ],
+)
+def test_bad_torque_limit(two_link, limit, error, message):
+    with pytest.raises(error) as err:
+        Plant(two_link, torque_limit=limit)
+    assert str(err.value) == message
+
+
+def test_urdf_torque_limit_without_effort_limits():
+    robot = load_robot("double_pendulum_continuous")  # its URDF has effort="0"
+    with pytest.raises(ConfigurationError) as err:
+        Plant(robot, torque_limit="urdf")
+    assert str(err.value) == "The URDF of double_pendulum_continuous has no usable effort limits: [0.0, 0.0]"
+
+
+def test_bad_friction_and_disturbance(two_link):
+    with pytest.raises(ConfigurationError, match=r"^viscous friction must be >= 0, got \[-1.0, -1.0\]$"):
+        Friction.create(2, viscous=-1.0)
+    with pytest.raises(
+        ShapeError, match=r"^Expected Coulomb friction to have shape \(\) or \(2,\) but got \(3,\)$"
+    ):
+        Friction.create(2, coulomb=[1.0, 2.0, 3.0])
+    with pytest.raises(ShapeError, match=r"^Expected Coulomb friction to have shape \(2,\) but got \(3,\)$"):
+        Plant(two_link, friction=Friction(np.zeros(2), np.zeros(3)))
+    with pytest.raises(
+        ShapeError, match=r"^Expected disturbance amplitude to have shape \(2,\) but got \(1,\)$"
+    ):
+        Plant(two_link, disturbance=Disturbance.create(1, 5.0))
+    with pytest.raises(
+        ConfigurationError, match=r"^Disturbance omega and t_on must be finite, t_on >= 0; got 5.0, -1.0$"
+    ):
+        Disturbance.create(2, 5.0, omega=5.0, t_on=-1.0)
+
+
+def test_as_joint_vector():
+    np.testing.assert_array_equal(as_joint_vector(2.0, 3, "x"), [2.0, 2.0, 2.0])
+    np.testing.assert_array_equal(as_joint_vector([1, -2], 2, "x", nonnegative=False), [1.0, -2.0])
+    with pytest.raises(ShapeError, match=r"^Expected x to have shape \(\) or \(2,\) but got \(2, 2\)$"):
+        as_joint_vector(np.zeros((2, 2)), 2, "x")
+    with pytest.raises(ConfigurationError, match=r"^x must be >= 0, got \[1.0, -2.0\]$"):
+        as_joint_vector([1, -2], 2, "x")
