@@ -184,9 +184,19 @@ class Reference:
 
         Returns:
             The sampled reference.
+
+        Raises:
+            ConfigurationError: Times not positive, or not integer multiples.
         """
+        for name, val in (("horizon", horizon), ("ts", ts), ("substep", substep)):
+            if not (np.isfinite(val) and val > 0):
+                raise ConfigurationError(f"{name} must be > 0 [s], got {val}")
         n_samples = int(round(horizon / ts))
         n_sub = int(round(ts / substep))
+        if n_sub < 1 or abs(n_sub * substep - ts) > 1e-9 * ts:
+            raise ConfigurationError(f"ts = {ts} s must be an integer multiple of substep = {substep} s")
+        if abs(n_samples * ts - horizon) > 1e-9 * horizon:
+            raise ConfigurationError(f"horizon = {horizon} s must be an integer multiple of ts = {ts} s")
         t = np.arange(n_samples + 1) * ts
         qd = self.command(t)
         if self.wn is None:

@@ -1,0 +1,181 @@
+"""References: SPEC's command formulas and the second-order reference model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from smnn_pin.exceptions import ConfigurationError, ShapeError
+from smnn_pin.references import Command, Reference, paper_reference, sinusoid_shape, triangle_shape
+
+WN = 10.0
+
+
+@pytest.mark.parametrize("shape", [sinusoid_shape, triangle_shape])
+def test_paper_shapes_at_landmarks(shape):
+    """0 at t = 0, +1 at 0.5 s, -1 at 1.5 s, period 2 s."""
+    np.testing.assert_allclose(
+        shape(np.array([0.0, 0.5, 1.0, 1.5, 2.0, 2.5])), [0, 1, 0, -1, 0, 1], atol=1e-12
+    )
+
+
+def test_sinusoid_formula():
+    t = np.linspace(0, 4, 81)
+    np.testing.assert_allclose(sinusoid_shape(t), np.sin(np.pi * t), atol=1e-15)
+    np.testing.assert_allclose(sinusoid_shape(t, period=4.0), np.sin(0.5 * np.pi * t), atol=1e-15)
+
+
+def test_triangle_is_piecewise_linear():
+    """(2/pi) arcsin(sin(pi t)): slope +2 on [-0.5, 0.5], -2 on [0.5, 1.5] (per period)."""
+    t = np.linspace(0.0, 0.5, 11)
+    np.testing.assert_allclose(triangle_shape(t), 2.0 * t, atol=1e-12)
+    np.testing.assert_allclose(triangle_shape(t + 0.5), 1.0 - 2.0 * t, atol=1e-12)
+    np.testing.assert_allclose(triangle_shape(t + 3.5), -1.0 + 2.0 * t, atol=1e-12)
+
+
+def test_command_broadcasts_and_offsets():
+    command = Command("sinusoid", [1.0, 0.5], 0.2, period=2.0)
+    assert command.nv == 2
+    np.testing.assert_allclose(command(np.array([0.5])), [[1.2, 0.7]])
+    constant = Command("constant", 0.0, [0.1, -0.3])
+    np.testing.assert_array_equal(constant(np.array([0.0, 9.0])), [[0.1, -0.3], [0.1, -0.3]])
+    custom = Command("callable", [0, 0], [0, 0], func=lambda t: np.column_stack([t, t**2]))
+    np.testing.assert_array_equal(custom(np.array([2.0])), [[2.0, 4.0]])
+
+
+def test_command_errors():
+    with pytest.raises(ConfigurationError) as err:
+        Command("square", 1.0, 0.0)
+    assert (
+        str(err.value)
+        == "Unknown reference \"square\"; valid references: ['callable', 'constant', 'sinusoid', 'triangle']"
+    )
+    with pytest.raises(ConfigurationError, match=r"^Reference period must be > 0 \[s\], got 0.0$"):
+        Command("sinusoid", 1.0, 0.0, period=0.0)
+    with pytest.raises(ConfigurationError, match=r"^A 'callable' reference needs func$"):
+        Command("callable", 1.0, 0.0)
+    with pytest.raises(ConfigurationError, match=r"^Reference amplitude and offset must be finite$"):
+        Command("sinusoid", np.inf, 0.0)
+    with pytest.raises(ShapeError, match=r"^Expected reference amplitude/offset to have shape \(nv,\)"):
+        Command("sinusoid", [1.0, 2.0], [0.0, 0.0, 0.0])
+    bad = Command("callable", [0, 0], [0, 0], func=lambda t: t)
+    with pytest.raises(
+        ShapeError, match=r"^Expected callable reference output to have shape \(3, 2\) but got \(3,\)$"
+    ):
+        bad(np.zeros(3))
+
+
+# --------------------------------------------------------- reference model
+def rk4_filter(command, wn, horizon, h):
+    """Independent plain loop: RK4 on q_m'' = wn^2 (q_d - q_m) - 2 wn q_m' per substep."""
+    nv = command.nv
+    n = int(round(horizon / h))
+    qm, dqm = command(np.array([0.0]))[0].copy(), np.zeros(nv)
+    out_q, out_dq = [qm.copy()], [dqm.copy()]
+
+    def f(t, x, dx):
+        return dx, wn**2 * (command(np.array([t]))[0] - x) - 2 * wn * dx
+
+    for k in range(n):
+        t = k * h
+        k1 = f(t, qm, dqm)
+        k2 = f(t + h / 2, qm + h / 2 * k1[0], dqm + h / 2 * k1[1])
+        k3 = f(t + h / 2, qm + h / 2 * k2[0], dqm + h / 2 * k2[1])
+        k4 = f(t + h, qm + h * k3[0], dqm + h * k3[1])
+        qm = qm + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        dqm = dqm + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        out_q.append(qm.copy())
+        out_dq.append(dqm.copy())
+    return np.array(out_q), np.array(out_dq)
+
+
+@pytest.mark.parametrize("kind", ["sinusoid", "triangle"])
+def test_reference_model_equals_a_plain_rk4_loop(kind):
+    """The vectorised composition of RK4 steps equals stepping RK4 one substep at a time."""
+    command = Command(kind, [1.0, 0.4], [0.0, 0.1], period=2.0)
+    ts, h, horizon = 1e-3, 1e-4, 0.3
+    traj = Reference(command, wn=WN).trajectory(horizon, ts, h)
+    qm, dqm = rk4_filter(command, WN, horizon, h)
+    stride = int(round(ts / h))
+    np.testing.assert_allclose(traj.qm, qm[::stride], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(traj.dqm, dqm[::stride], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(traj.t, np.arange(301) * ts, rtol=0, atol=1e-15)
+
+
+def test_reference_model_ramp_closed_form():
+    """Critically damped response to q_d = t from rest: q_m = t - 2/wn + (2/wn + t) exp(-wn t)."""
+    command = Command("callable", [0.0], [0.0], func=lambda t: t[:, None])
+    traj = Reference(command, wn=WN).trajectory(2.0, 1e-3, 1e-4)
+    t = traj.t
+    decay = np.exp(-WN * t)
+    np.testing.assert_allclose(traj.qm[:, 0], t - 2 / WN + (2 / WN + t) * decay, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(traj.dqm[:, 0], 1 - decay - WN * t * decay, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(traj.ddqm[:, 0], WN**2 * t * decay, rtol=0, atol=1e-8)
+
+
+def test_reference_model_step_closed_form():
+    """A unit step right after t = 0: q_m = 1 - (1 + wn s) exp(-wn s), s = t - h/6.
+
+    RK4's first substep weighs u(0) = 0 by 1/6 and u(h/2) = u(h) = 1 by 5/6, so
+    the step acts as if it came at h/6; with that shift the error is O(h^2).
+    """
+    h = 1e-4
+    command = Command("callable", [0.0], [0.0], func=lambda t: (t > 0).astype(float)[:, None])
+    traj = Reference(command, wn=WN).trajectory(1.0, 1e-3, h)
+    s = traj.t - h / 6
+    np.testing.assert_allclose(traj.qm[1:, 0], (1 - (1 + WN * s) * np.exp(-WN * s))[1:], rtol=0, atol=1e-7)
+    unshifted = 1 - (1 + WN * traj.t) * np.exp(-WN * traj.t)
+    assert np.abs(traj.qm[:, 0] - unshifted).max() > 1e-5  # the shift is really there
+
+
+def test_reference_model_derivatives_are_consistent():
+    """Q_m'' = wn^2 (q_d - q_m) - 2 wn q_m', and q_m', q_m'' are the time derivatives of q_m, q_m'."""
+    ref = paper_reference("sinusoid")
+    traj = ref.trajectory(2.0, 1e-3, 1e-4)
+    np.testing.assert_allclose(traj.ddqm, WN**2 * (traj.qd - traj.qm) - 2 * WN * traj.dqm, atol=1e-12)
+    ts = 1e-3
+    central_dq = (traj.qm[2:] - traj.qm[:-2]) / (2 * ts)
+    central_ddq = (traj.dqm[2:] - traj.dqm[:-2]) / (2 * ts)
+    np.testing.assert_allclose(traj.dqm[1:-1], central_dq, atol=1e-4)
+    np.testing.assert_allclose(traj.ddqm[1:-1], central_ddq, atol=2e-2)
+
+
+def test_paper_reference_starts_at_rest():
+    traj = paper_reference("triangle").trajectory(1.0, 1e-3, 1e-4)
+    assert traj.qm.shape == (1001, 2)
+    np.testing.assert_array_equal(traj.qm[0], [0.0, 0.0])
+    np.testing.assert_array_equal(traj.dqm[0], [0.0, 0.0])
+    np.testing.assert_array_equal(traj.ddqm[0], [0.0, 0.0])
+    np.testing.assert_allclose(traj.qd[500], [1.0, 1.0], atol=1e-12)  # triangle apex at 0.5 s
+    # The filter lags the 1 rad command and never overshoots the triangle's amplitude.
+    assert np.abs(traj.qm).max() < 1.0
+
+
+def test_trajectory_is_read_only():
+    traj = paper_reference().trajectory(0.1, 1e-3, 1e-4)
+    for name in ("t", "qd", "qm", "dqm", "ddqm"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(traj, name)[0] = 1.0
+    sample = traj.sample(10)
+    np.testing.assert_array_equal(sample.qm, traj.qm[10])
+
+
+def test_no_filter_passes_the_command_through():
+    traj = Reference(Command("sinusoid", 1.0, 0.0), wn=None).trajectory(1.0, 1e-3, 1e-4)
+    np.testing.assert_array_equal(traj.qm, traj.qd)
+    np.testing.assert_allclose(traj.dqm[1:-1, 0], np.pi * np.cos(np.pi * traj.t[1:-1]), atol=1e-5)
+
+
+def test_reference_errors():
+    with pytest.raises(ConfigurationError, match=r"^Reference-model wn must be > 0 \[rad/s\], got -1.0$"):
+        Reference(Command("sinusoid", 1.0, 0.0), wn=-1.0)
+    ref = paper_reference()
+    with pytest.raises(ConfigurationError) as err:
+        ref.trajectory(1.0, 1.5e-4, 1e-4)
+    assert str(err.value) == "ts = 0.00015 s must be an integer multiple of substep = 0.0001 s"
+    with pytest.raises(
+        ConfigurationError, match=r"^horizon = 1.0005 s must be an integer multiple of ts = 0.001 s$"
+    ):
+        ref.trajectory(1.0005, 1e-3, 1e-4)
+    with pytest.raises(ConfigurationError, match=r"^ts must be > 0 \[s\], got 0.0$"):
+        ref.trajectory(1.0, 0.0, 1e-4)
