@@ -17,7 +17,7 @@ import numpy as np
 from .exceptions import SmnnPinError
 
 #: Modules that add subcommands (each has ``add_cli(subparsers)``).
-COMMAND_MODULES: tuple[str, ...] = ()
+COMMAND_MODULES: tuple[str, ...] = ("smnn_pin.paper",)
 
 
 def parse_floats(text: str) -> list[float]:
