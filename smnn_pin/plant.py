@@ -4,6 +4,11 @@ Paper Eq. 1: ``M(q) q'' + Vm(q, q') q' + G(q) + F(q') + TL(t) = tau``, so the
 plant's acceleration is ``ABA(q, q', tau - F(q') - TL(t))`` on the *true* model.
 The state is advanced by classical RK4 with a fixed step h while the torque is
 held (zero-order hold of the digital controller).
+
+Every ABA call uses Pinocchio's WORLD convention, the one its batched
+``abaInParallel`` uses, so that a member of a lockstep batch
+(:mod:`smnn_pin.batch`) reproduces the single run bit for bit (the two
+conventions differ by rounding, which chattering controllers amplify).
 """
 
 from __future__ import annotations
@@ -16,6 +21,9 @@ import pinocchio as pin
 
 from .exceptions import ConfigurationError, ShapeError
 from .robot import Payload, Robot
+
+#: Convention of every ABA call (see the module docstring).
+ABA_CONVENTION = pin.Convention.WORLD
 
 
 def as_joint_vector(value: Any, nv: int, name: str, *, nonnegative: bool = True) -> np.ndarray:
@@ -228,7 +236,8 @@ class Plant:
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Q'' = ABA(q, q', tau - F(q') - TL(t)) on the true model."""
         ext = self.external_torque(t, v)
-        return pin.aba(self.robot.model, self.robot.data, q, v, tau if ext is None else tau - ext)
+        tau_net = tau if ext is None else tau - ext
+        return pin.aba(self.robot.model, self.robot.data, q, v, tau_net, ABA_CONVENTION)
 
     # ------------------------------------------------------------- integrate
     def advance(
@@ -241,7 +250,7 @@ class Plant:
         """
         if not self.robot.is_euclidean:
             return self._advance_lie(t0, q, v, tau, n_sub, h)
-        model, data, aba = self.robot.model, self.robot.data, pin.aba
+        model, data, aba, world = self.robot.model, self.robot.data, pin.aba, ABA_CONVENTION
         smooth = self.friction is None and (
             self.disturbance is None or t0 + n_sub * h <= self.disturbance.t_on
         )
@@ -251,12 +260,12 @@ class Plant:
         for j in range(n_sub):
             t = t0 + j * h
             if smooth:  # no state- or time-dependent external torque: call ABA directly
-                a1 = aba(model, data, q, v, tau)
-                a2 = aba(model, data, q + h2 * v, v + h2 * a1, tau)
+                a1 = aba(model, data, q, v, tau, world)
+                a2 = aba(model, data, q + h2 * v, v + h2 * a1, tau, world)
                 v3 = v + h2 * a2
-                a3 = aba(model, data, q + h2 * v + hh4 * a1, v3, tau)
+                a3 = aba(model, data, q + h2 * v + hh4 * a1, v3, tau, world)
                 qhv = q + h * v
-                a4 = aba(model, data, qhv + hh2 * a2, v + h * a3, tau)
+                a4 = aba(model, data, qhv + hh2 * a2, v + h * a3, tau, world)
             else:
                 a1 = acc(t, q, v, tau)
                 a2 = acc(t + h2, q + h2 * v, v + h2 * a1, tau)
