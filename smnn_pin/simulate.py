@@ -186,6 +186,7 @@ def simulate(
         "plant": plant.to_dict(),
         "reference": reference.to_dict() if isinstance(reference, Reference) else "sampled",
         "sensor": None if sensor is None else sensor.config(),
+        "events": [[t_event, label] for t_event, label in plant.scheduled_events()],
         "horizon": horizon,
         "ts": ts,
         "substep": substep,
@@ -202,7 +203,8 @@ def simulate(
     advance = plant.advance
     sample = ref.sample
     divergence: str | None = None
-    last = n
+    last = n  # last sample kept in the result
+    k_fail = n  # sample at which a divergence was detected
     start = time.perf_counter()
     for k in range(n + 1):
         t = t_arr[k]
@@ -216,7 +218,7 @@ def simulate(
         if not peak < divergence_limit:
             what = "is not finite" if not np.isfinite(peak) else f"reached {peak:.3g}"
             divergence = f"state {what} (limit {divergence_limit:g})"
-            last = k - 1
+            last, k_fail = k - 1, k
             break
         q_log[k] = q
         v_log[k] = v
@@ -233,7 +235,7 @@ def simulate(
         if not peak < divergence_limit * 1e3:
             what = "is not finite" if not np.isfinite(peak) else f"reached {peak:.3g} N m"
             divergence = f"controller torque {what}"
-            last = k
+            last, k_fail = k, k
             break
         if k < n:
             q, v = advance(t, q, v, tau, n_sub, substep)
@@ -267,6 +269,5 @@ def simulate(
         wall_time_s=wall,
     )
     if diverged:
-        t_fail = float(t_arr[min(last + 1, n)])
-        raise SimulationDiverged(t_fail, divergence or "", result)
+        raise SimulationDiverged(float(t_arr[k_fail]), divergence or "", result)
     return result
