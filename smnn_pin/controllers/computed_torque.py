@@ -31,7 +31,7 @@ class ComputedTorque(Controller):
 
     def __init__(self, robot: Robot, lam: Any = 12.0):
         super().__init__(robot)
-        self.lam = as_joint_vector(lam, self.nv, "lam")
+        self.lam = as_joint_vector(lam, self.nv, "lam", nonnegative=False)
         if np.any(self.lam <= 0):
             raise ConfigurationError(f"lam must be > 0, got {self.lam.tolist()}")
         self._kd = 2.0 * self.lam

@@ -24,17 +24,22 @@ class PDGravity(Controller):
         robot: Nominal robot.
         kp: Proportional gains (nv,) or scalar in [N m/rad], > 0; default inertia-scaled.
         kd: Derivative gains (nv,) or scalar in [N m s/rad], >= 0; default inertia-scaled.
-        lam: Bandwidth used for the default gains in [1/s].
+        lam: Bandwidth used for the default gains in [1/s], scalar or (nv,), > 0.
+
+    Raises:
+        ShapeError: A gain of the wrong shape.
+        ConfigurationError: kp or lam not > 0, kd negative, or a gain not finite.
     """
 
     name = "pd"
 
-    def __init__(self, robot: Robot, kp: Any = None, kd: Any = None, lam: float = 12.0):
+    def __init__(self, robot: Robot, kp: Any = None, kd: Any = None, lam: Any = 12.0):
         super().__init__(robot)
-        if not (np.isfinite(lam) and lam > 0):
-            raise ConfigurationError(f"lam must be > 0, got {lam}")
+        lam = as_joint_vector(lam, self.nv, "lam", nonnegative=False)
+        if np.any(lam <= 0):
+            raise ConfigurationError(f"lam must be > 0, got {lam.tolist()}")
         diag = np.diag(robot.mass_matrix(robot.q_home)).copy()
-        self.kp = as_joint_vector(lam**2 * diag if kp is None else kp, self.nv, "kp")
+        self.kp = as_joint_vector(lam**2 * diag if kp is None else kp, self.nv, "kp", nonnegative=False)
         self.kd = as_joint_vector(2 * lam * diag if kd is None else kd, self.nv, "kd")
         if np.any(self.kp <= 0):
             raise ConfigurationError(f"kp must be > 0, got {self.kp.tolist()}")
