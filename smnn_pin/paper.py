@@ -595,7 +595,7 @@ def run_paper(
     return report
 
 
-def docs_figures(report: dict[str, Any], out: Path | str, docs: Path | str, colors: int = 64) -> list[Path]:
+def docs_figures(report: dict[str, Any], out: Path | str, docs: Path | str, colors: int = 128) -> list[Path]:
     """Compact copies (palette PNG) of the paper figures' PNGs, for the README.
 
     Writes ``docs/<study>.png`` for the studies with a paper figure and
