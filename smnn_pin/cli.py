@@ -28,6 +28,19 @@ def parse_floats(text: str) -> list[float]:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from err
 
 
+def parse_torque_limit(text: str) -> str | float | list[float]:
+    """'urdf', '50' or '50,30' -> 'urdf', 50.0 or [50.0, 30.0] (argparse type)."""
+    if text == "urdf":
+        return text
+    try:
+        vals = parse_floats(text)
+    except argparse.ArgumentTypeError as err:
+        raise argparse.ArgumentTypeError(f'expected "urdf" or comma-separated numbers, got {text!r}') from err
+    if not vals:
+        raise argparse.ArgumentTypeError(f'expected "urdf" or comma-separated numbers, got {text!r}')
+    return vals[0] if len(vals) == 1 else vals
+
+
 def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     """The flags that describe a scenario (shared by run-like commands)."""
     p.add_argument(
@@ -63,7 +76,10 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-payload", action="store_true", help="no payload change")
     p.add_argument("--no-disturbance", action="store_true", help="no disturbance torque")
     p.add_argument(
-        "--torque-limit", default=None, help='plant torque limit: "urdf" or number(s) [N m] (default: none)'
+        "--torque-limit",
+        type=parse_torque_limit,
+        default=None,
+        help='plant torque limit: "urdf" or number(s) [N m] (default: none)',
     )
     p.add_argument("--lock", action="append", default=[], help="joint to lock (repeatable)")
     p.add_argument(
@@ -92,10 +108,6 @@ def scenario_from_args(args: argparse.Namespace) -> Any:
     """A :class:`~smnn_pin.scenario.Scenario` from the parsed flags."""
     from .scenario import Scenario
 
-    limit: Any = args.torque_limit
-    if limit is not None and limit != "urdf":
-        vals = parse_floats(limit)
-        limit = vals[0] if len(vals) == 1 else vals
     return Scenario(
         robot=args.robot,
         controller=args.controller,
@@ -110,7 +122,7 @@ def scenario_from_args(args: argparse.Namespace) -> Any:
         payload_mass=args.payload_mass,
         disturbance_time=None if args.no_disturbance else 6.0,
         amplitude=args.amplitude,
-        torque_limit=limit,
+        torque_limit=args.torque_limit,
         locked_joints=tuple(args.lock),
         package_dirs=tuple(args.package_dir),
     )

@@ -228,7 +228,12 @@ def run(scenario: Scenario, *, raise_on_divergence: bool = False, sensor: Any = 
         The result, its ``config`` holding the scenario and the scaling rules.
     """
     built = build(scenario)
-    extra = {"scenario": scenario.to_dict(), "rules": built.rules, "seed": scenario.seed}
+    extra = {
+        "scenario": scenario.to_dict(),
+        "rules": built.rules,
+        "case": scenario.case,
+        "seed": scenario.seed,
+    }
     try:
         return simulate(
             built.plant,

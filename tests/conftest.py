@@ -71,6 +71,14 @@ def ur5() -> Robot:
     return load_robot("ur5")
 
 
+@pytest.fixture(scope="session")
+def paper_ct_result():
+    """Computed torque on the paper's Case 1 (sinusoid, 10 s), run once per test process."""
+    from smnn_pin.scenario import Scenario, run
+
+    return run(Scenario())
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     """A seeded generator, fresh per test."""

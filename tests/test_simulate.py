@@ -105,9 +105,10 @@ def test_computed_torque_with_a_wrong_model_does_not_track(two_link):
     assert np.abs(res.e).max() > 1e-3
 
 
-def test_paper_case1_computed_torque_good_then_worse():
+def test_paper_case1_computed_torque_good_then_worse(paper_ct_result):
     """SPEC claim 1: CT tracks well on [0, 2) and poorly after the payload (and TL at 6 s)."""
-    res = run(Scenario())
+    res = paper_ct_result
+    assert res.config["scenario"] == Scenario().to_dict()
     assert not res.diverged
     assert res.events == [(2.0, "payload 1 kg at tip2"), (6.0, "disturbance on")]
     before = rms_error(res, 0.0, 2.0)
