@@ -161,10 +161,20 @@ def generic_reference(robot: Robot, kind: str, amplitude: float, wn: float) -> R
     return Reference(Command(kind, amp, center, period=2.0), wn=wn)
 
 
-def build(scenario: Scenario) -> Built:
-    """Load the robot, make the plant, reference and controller of a scenario."""
+def build(scenario: Scenario, robot: Robot | None = None) -> Built:
+    """Load the robot, make the plant, reference and controller of a scenario.
+
+    Args:
+        scenario: The scenario.
+        robot: The scenario's robot already loaded (as :func:`load_robot` gives it for
+            ``scenario.robot``, its locked joints and package folders); a copy is used.
+            Sweeps pass it to load a robot once for many scenarios.
+    """
     locked = scenario.locked_joints or default_locked_joints(scenario.robot)
-    nominal = load_robot(scenario.robot, locked_joints=locked, package_dirs=scenario.package_dirs)
+    if robot is not None:
+        nominal = robot.copy()
+    else:
+        nominal = load_robot(scenario.robot, locked_joints=locked, package_dirs=scenario.package_dirs)
     nv = nominal.nv
     rules: dict[str, Any] = {}
     if scenario.is_paper:
