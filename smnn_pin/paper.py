@@ -52,7 +52,7 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
-from .exceptions import ConfigurationError
+from .exceptions import ConfigurationError, SmnnPinError
 from .metrics import chattering, max_abs_error, rms, rms_error
 from .results import save_result, write_json
 from .scenario import PAPER_ROBOT, Scenario, run
@@ -584,10 +584,15 @@ def run_paper(
     report["animation"] = None
     if animation and ANIMATION_STUDY in by_study:
         rec = by_study[ANIMATION_STUDY][0]
-        path = export_animation(out / rec["path"], out / ANIMATION_FILE, fps=fps)
+        try:
+            path = export_animation(out / rec["path"], out / ANIMATION_FILE, fps=fps)
+        except SmnnPinError as err:  # e.g. meshcat missing: the studies and the table still stand
+            path = None
+            report["animation_note"] = f"animation not written: {err}"
+        else:
+            if path is None:
+                report["animation_note"] = "smnn_pin.viz.export_html is not available: no animation written"
         report["animation"] = ANIMATION_FILE if path is not None else None
-        if path is None:
-            report["animation_note"] = "smnn_pin.viz.export_html is not available: no animation written"
     report["wall_time_s"] = time.perf_counter() - start
     report["workers"] = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
     write_json(out / "results.json", report)

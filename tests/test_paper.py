@@ -323,3 +323,21 @@ def test_experiment_script_runs_in_process(tmp_path):
         "ct_triangle_case2",
     ]
     assert "| fig10_smnn_triangle_case1 (Fig. 10) | 1 |" in proc.stdout
+
+
+def test_a_failing_animation_does_not_lose_the_table(tmp_path, monkeypatch):
+    from smnn_pin.exceptions import OptionalDependencyError
+
+    def broken(result, path, robot=None, *, fps=40.0):
+        raise OptionalDependencyError("meshcat", "HTML animation", "viz")
+
+    monkeypatch.setattr(paper, "find_html_exporter", lambda: broken)
+    report = paper.run_paper(
+        tmp_path, horizon=0.1, studies=[paper.ANIMATION_STUDY], workers=1, progress=False
+    )
+    assert report["animation"] is None
+    assert report["animation_note"].startswith(
+        "animation not written: HTML animation needs the package 'meshcat'"
+    )
+    assert (tmp_path / "results.md").is_file() and (tmp_path / "results.json").is_file()
+    assert not (tmp_path / paper.ANIMATION_FILE).exists()
