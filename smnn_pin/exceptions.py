@@ -95,3 +95,7 @@ class OptionalDependencyError(SmnnPinError):
             f"{feature} needs the package '{package}'; install it with "
             f"`pip install 'smnn_pin[{extra}]'` (or `pip install {package}`)"
         )
+
+
+class ViewerError(SmnnPinError):
+    """The meshcat viewer could not start, or a run cannot be animated."""
