@@ -17,7 +17,7 @@ import numpy as np
 from .exceptions import SmnnPinError
 
 #: Modules that add subcommands (each has ``add_cli(subparsers)``).
-COMMAND_MODULES: tuple[str, ...] = ("smnn_pin.paper",)
+COMMAND_MODULES: tuple[str, ...] = ("smnn_pin.paper", "smnn_pin.viz_cli")
 
 
 def parse_floats(text: str) -> list[float]:
@@ -174,6 +174,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="simulate one scenario and write metrics.json, trajectory.npz")
     add_scenario_arguments(p)
     p.add_argument("--out", default="out/run", help="output folder")
+    p.add_argument(
+        "--animate",
+        choices=["none", "live", "html"],
+        default="none",
+        help="after the run: play it in meshcat on 127.0.0.1, or write OUT/animation.html",
+    )
     p.set_defaults(func=cmd_run)
     for name in COMMAND_MODULES:
         importlib.import_module(name).add_cli(sub)

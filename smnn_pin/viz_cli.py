@@ -1,0 +1,99 @@
+"""``smnn-pin view`` (a saved run live in meshcat, or as one HTML file) and ``run --animate``."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+from pathlib import Path
+from typing import Any
+
+from .cli import RUN_HOOKS
+from .exceptions import ViewerError
+
+HTML_FPS = 40.0
+LIVE_FPS = 30.0
+
+
+def add_cli(subparsers: Any) -> None:
+    """Add ``view`` to the ``smnn-pin`` subcommands."""
+    p = subparsers.add_parser(
+        "view",
+        help="animate a saved run in meshcat: live on 127.0.0.1, or --html FILE",
+        description="Animate a saved run (smnn-pin run --out DIR) in meshcat: the robot, a translucent "
+        "ghost at the reference, the end effector's actual and reference paths, the payload.",
+    )
+    p.add_argument("run_dir", help="folder of a run (holding trajectory.npz), or the .npz file")
+    p.add_argument("--html", metavar="OUT.html", default=None, help="write one self-contained HTML file")
+    p.add_argument(
+        "--fps", type=float, default=None, help=f"frames per second (html {HTML_FPS:g}, live {LIVE_FPS:g})"
+    )
+    p.add_argument("--loop", action="store_true", help="live: replay until Ctrl-C")
+    p.add_argument("--speed", type=float, default=1.0, help="live: playback speed (1 = real time)")
+    p.add_argument("--no-wait", action="store_true", help="live: play without waiting for a browser")
+    p.add_argument("--open", action="store_true", help="live: open the viewer in the web browser")
+    p.set_defaults(func=cmd_view)
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    """``smnn-pin view``: export ``--html`` or serve live."""
+    from .results import load_trajectory
+
+    path = Path(args.run_dir)
+    npz = path / "trajectory.npz" if path.is_dir() else path
+    if not npz.is_file():
+        raise ViewerError(
+            f'No run at "{args.run_dir}": expected a folder holding trajectory.npz '
+            "(written by smnn-pin run --out DIR) or the .npz file itself"
+        )
+    result = load_trajectory(npz)
+    if args.html:
+        return export(result, Path(args.html), fps=args.fps or HTML_FPS)
+    return live(
+        result,
+        fps=args.fps or LIVE_FPS,
+        loop=args.loop,
+        speed=args.speed,
+        wait=not args.no_wait,
+        open_browser=args.open,
+    )
+
+
+def export(result: Any, path: Path, fps: float = HTML_FPS) -> int:
+    """Write the HTML animation and say where."""
+    from .viz import export_html
+
+    out = export_html(result, path, fps=fps)
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB)")
+    return 0
+
+
+def live(result: Any, *, wait: bool = True, **options: Any) -> int:
+    """Serve and play the run; Ctrl-C (or SIGTERM) stops it and its server. Returns the exit code."""
+    from .viz import play_live
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        play_live(result, wait_for_browser=None if wait else 0.0, **options)
+    except KeyboardInterrupt:
+        print("stopped; the meshcat server is shut down")
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    return 0
+
+
+def animate_run(args: argparse.Namespace, result: Any, out: Path) -> None:
+    """Run hook of ``smnn-pin run --animate {live,html}``."""
+    mode = getattr(args, "animate", "none")
+    if mode == "html":
+        export(result, Path(out) / "animation.html")
+    elif mode == "live":
+        live(result)
+        print(f"replay it with: smnn-pin view {out} --loop")
+
+
+if animate_run not in RUN_HOOKS:
+    RUN_HOOKS.append(animate_run)
