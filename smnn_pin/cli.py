@@ -49,6 +49,12 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
         help="URDF path, a robots/ name or an example-robot-data name (default: the paper's arm)",
     )
     p.add_argument("--controller", default="ct", help="controller name: ct, pd, smnn, nn, ... (default: ct)")
+    p.add_argument(
+        "--preset",
+        default=None,
+        choices=["practical"],
+        help="named SMNN preset (overrides --controller): practical = smnn:practical",
+    )
     p.add_argument("--reference", default="sinusoid", choices=["sinusoid", "triangle", "constant"])
     p.add_argument("--case", type=int, default=1, choices=[1, 2], help="1: no friction, 2: friction")
     p.add_argument("--horizon", type=float, default=10.0, help="final time [s]")
@@ -110,7 +116,7 @@ def scenario_from_args(args: argparse.Namespace) -> Any:
 
     return Scenario(
         robot=args.robot,
-        controller=args.controller,
+        controller=args.controller if getattr(args, "preset", None) is None else f"smnn:{args.preset}",
         controller_options=controller_options(args),
         reference=args.reference,
         case=args.case,

@@ -35,6 +35,7 @@ from .exceptions import ConfigurationError, SimulationDiverged
 from .plant import Disturbance, Friction, PayloadEvent, Plant
 from .references import Command, Reference
 from .robot import Payload, Robot, load_robot
+from .sensors import make_sensor
 from .simulate import SimulationResult, simulate
 
 PAPER_ROBOT = "two_link_wai2003"
@@ -65,6 +66,9 @@ class Scenario:
         locked_joints: Joints to lock out of the model.
         package_dirs: Extra folders for ``package://`` URIs.
         wn: Reference-model natural frequency [rad/s].
+        sensor: None (exact sensors) or the options of
+            :class:`~smnn_pin.sensors.JointSensor` (encoder counts, velocity
+            source, noise, low-pass); its seed defaults to ``seed``.
     """
 
     robot: str = PAPER_ROBOT
@@ -87,8 +91,10 @@ class Scenario:
     locked_joints: tuple[str, ...] = ()
     package_dirs: tuple[str, ...] = ()
     wn: float = 10.0
+    sensor: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
+        make_sensor(self.sensor, self.seed)  # checks the sensor spec
         if self.case not in (1, 2):
             raise ConfigurationError(f"case must be 1 (no friction) or 2 (friction), got {self.case}")
         if self.reference not in ("sinusoid", "triangle", "constant"):
@@ -232,12 +238,14 @@ def run(scenario: Scenario, *, raise_on_divergence: bool = False, sensor: Any = 
         scenario: The scenario.
         raise_on_divergence: Re-raise :class:`SimulationDiverged`; by default the
             partial result (``diverged = True``) is returned so studies can report it.
-        sensor: Optional measurement model.
+        sensor: Optional measurement model; default: the scenario's ``sensor`` spec.
 
     Returns:
         The result, its ``config`` holding the scenario and the scaling rules.
     """
     built = build(scenario)
+    if sensor is None and scenario.sensor is not None:
+        sensor = make_sensor(scenario.sensor, scenario.seed)
     extra = {
         "scenario": scenario.to_dict(),
         "rules": built.rules,

@@ -9,6 +9,7 @@ from ..robot import Robot
 from .base import Controller
 from .computed_torque import ComputedTorque
 from .pd_gravity import PDGravity
+from .practical import PRESETS, PracticalPreset, PracticalSMNN
 from .rbf import RBFNetwork
 from .smnn import SMNN, NNOnly
 
@@ -18,6 +19,8 @@ REGISTRY: dict[str, Callable[..., Controller]] = {
     "pd": PDGravity,
     "smnn": SMNN,
     "nn": NNOnly,
+    "smnn:custom": PracticalSMNN,  # every practical option, all off by default
+    "smnn:practical": PracticalPreset,  # the ``practical`` preset (README "Practical SMNN")
 }
 
 
@@ -42,6 +45,9 @@ __all__ = [
     "Controller",
     "NNOnly",
     "PDGravity",
+    "PRESETS",
+    "PracticalPreset",
+    "PracticalSMNN",
     "RBFNetwork",
     "make_controller",
 ]

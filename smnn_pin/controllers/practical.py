@@ -1,0 +1,296 @@
+"""A practical SMNN: the paper's law with the options a real arm needs (each off by default).
+
+:class:`PracticalSMNN` is :class:`~smnn_pin.controllers.smnn.SMNN` plus:
+
+* **Boundary layer** instead of sgn(S) (``boundary``):
+
+  - ``"sign"``: Us = eps sgn(S), the paper's Eq. 21 (default);
+  - ``"fixed"``: Us = eps sat(S / phi) with a fixed width ``phi`` [rad/s];
+  - ``"adaptive"``: Us = clip(g S, -eps, eps), i.e. eps sat(S / phi) with the
+    width phi = eps / g tracking eps (``gain`` g [1/s]): a linear gain g on S
+    inside the layer, the paper's bounded relay outside.
+
+* **eps law** (``eps_law``, ``sigma``, ``eps_max``, ``eps0``):
+
+  - ``"paper"``: eps' = eta5 ||S||_1 (Eq. 22, default);
+  - ``"deadzone"``: eps' = eta5 ||S - phi sat(S / phi)||_1 = eta5 sum_i max(|S_i| - phi, 0):
+    no growth while S is inside the layer (needs a boundary layer);
+  - sigma-leakage, added to either: eps' = (law) - sigma eps (``sigma`` >= 0, default 0);
+  - projection onto [0, eps_max] after each step (``eps_max``, default None = no
+    upper bound; eps never goes below 0), started at ``eps0``.
+
+* **Torque saturation the controller knows about** (``torque_limit``): when any
+  joint of tau would exceed its limit, the whole vector is scaled by one factor
+  ``c = min_j limit_j / |tau_j| < 1`` (so its direction, which the coupled arm
+  needs, is kept; per-joint clipping would push the other joints the wrong
+  way). With ``anti_windup`` (default on) a sample whose torque was scaled
+  does not integrate e into S nor advance the adaptation laws (W, V, m, s, eps)
+  over the following period. The factor is logged as ``scale``.
+
+* **Velocity low-pass in the controller** (``velocity_cutoff`` [Hz]): the
+  measured velocity goes through :class:`~smnn_pin.sensors.LowPass` before S
+  is formed (default None: no filter).
+
+With every option at its default the controller computes exactly the literal
+law (tests check it bit-for-bit). The named preset ``practical``
+(:data:`PRESETS`, registry name ``smnn:practical``, CLI ``--preset practical``)
+switches on the combination documented in the README's "Practical SMNN".
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import ConfigurationError
+from ..plant import as_joint_vector
+from ..references import RefSample
+from ..robot import Robot
+from ..sensors import LowPass
+from .smnn import SMNN
+
+BOUNDARIES = ("sign", "fixed", "adaptive")
+EPS_LAWS = ("paper", "deadzone")
+
+#: Named option sets. ``practical``: boundary layer of width eps / g with g = 200 1/s,
+#: dead-zone eps law projected onto [0, 300] from eps(0) = 100, whole-vector torque
+#: scaling at 250 N m with anti-windup, velocity through a 20 Hz low-pass.
+PRESETS: dict[str, dict[str, Any]] = {
+    "practical": {
+        "boundary": "adaptive",
+        "gain": 200.0,
+        "eps_law": "deadzone",
+        "eps_max": 300.0,
+        "eps0": 100.0,
+        "torque_limit": 250.0,
+        "anti_windup": True,
+        "velocity_cutoff": 20.0,
+    },
+}
+
+
+def _positive(value: Any, name: str, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ConfigurationError(f"{name} must be a number > 0 [{unit}], got {value!r}")
+    if not (np.isfinite(value) and value > 0):
+        raise ConfigurationError(f"{name} must be finite and > 0 [{unit}], got {value}")
+    return float(value)
+
+
+class PracticalSMNN(SMNN):
+    """The SMNN law with boundary layer, eps-law options, known torque limit and velocity filter.
+
+    Args:
+        robot: Nominal robot.
+        boundary: ``"sign"`` (paper), ``"fixed"`` (width ``phi``) or ``"adaptive"`` (phi = eps / ``gain``).
+        phi: Fixed boundary-layer width > 0 in [rad/s] (``boundary="fixed"`` only).
+        gain: g > 0 in [1/s] of the adaptive layer (``boundary="adaptive"`` only).
+        eps_law: ``"paper"`` (Eq. 22) or ``"deadzone"`` (needs a boundary layer).
+        sigma: Leakage sigma >= 0 in [1/s] (eps' gains ``- sigma eps``).
+        eps_max: Upper projection bound > eps0, or None.
+        torque_limit: None, ``"urdf"`` (the nominal model's effort limits) or a
+            scalar / (nv,) limit > 0 in [N m] for whole-vector scaling.
+        anti_windup: Freeze the integral of e and the adaptation laws after a scaled sample.
+        velocity_cutoff: Cutoff > 0 [Hz] of a low-pass on the measured velocity, or None.
+        **smnn_options: The options of :class:`~smnn_pin.controllers.smnn.SMNN`
+            (``lam``, ``eta``, ``hidden``, ``seed``, ``torque_map``, ``eps0``, ``s_min``).
+
+    Raises:
+        ConfigurationError: Unknown option value (lists the valid ones), a bad sign
+            or range, an option that does not apply to the chosen boundary.
+        ShapeError: A torque limit of the wrong shape.
+    """
+
+    name = "smnn:custom"
+
+    def __init__(
+        self,
+        robot: Robot,
+        *,
+        boundary: str = "sign",
+        phi: float | None = None,
+        gain: float | None = None,
+        eps_law: str = "paper",
+        sigma: float = 0.0,
+        eps_max: float | None = None,
+        torque_limit: Any = None,
+        anti_windup: bool = True,
+        velocity_cutoff: float | None = None,
+        **smnn_options: Any,
+    ):
+        if boundary not in BOUNDARIES:
+            raise ConfigurationError(f'Unknown boundary "{boundary}"; valid boundaries: {list(BOUNDARIES)}')
+        if boundary == "fixed":
+            if phi is None or gain is not None:
+                raise ConfigurationError(
+                    f'boundary "fixed" needs phi and no gain, got phi={phi}, gain={gain}'
+                )
+            phi = _positive(phi, "phi", "rad/s")
+        elif boundary == "adaptive":
+            if gain is None or phi is not None:
+                raise ConfigurationError(
+                    f'boundary "adaptive" needs gain and no phi, got phi={phi}, gain={gain}'
+                )
+            gain = _positive(gain, "gain", "1/s")
+        elif phi is not None or gain is not None:
+            raise ConfigurationError(
+                f'boundary "sign" takes neither phi nor gain, got phi={phi}, gain={gain}'
+            )
+        if eps_law not in EPS_LAWS:
+            raise ConfigurationError(f'Unknown eps law "{eps_law}"; valid eps laws: {list(EPS_LAWS)}')
+        if eps_law == "deadzone" and boundary == "sign":
+            raise ConfigurationError(
+                'eps law "deadzone" needs a boundary layer (boundary "fixed" or "adaptive"), got "sign"'
+            )
+        if isinstance(sigma, bool) or not (np.isfinite(sigma) and sigma >= 0):
+            raise ConfigurationError(f"sigma must be finite and >= 0 [1/s], got {sigma!r}")
+        if not isinstance(anti_windup, bool):
+            raise ConfigurationError(f"anti_windup must be True or False, got {anti_windup!r}")
+        self.boundary = boundary
+        self.phi = phi
+        self.gain = gain
+        self.eps_law = eps_law
+        self.sigma = float(sigma)
+        self.eps_max = None if eps_max is None else _positive(eps_max, "eps_max", "rad/s^2")
+        self.anti_windup = anti_windup
+        self.torque_limit_spec = torque_limit
+        self.velocity_cutoff = (
+            None if velocity_cutoff is None else _positive(velocity_cutoff, "velocity_cutoff", "Hz")
+        )
+        self._filter = None if self.velocity_cutoff is None else LowPass(self.velocity_cutoff)
+        self._limit: np.ndarray | None = None
+        if torque_limit is not None:
+            if isinstance(torque_limit, str):
+                if torque_limit != "urdf":
+                    raise ConfigurationError(
+                        f'torque_limit must be None, "urdf" or numbers [N m], got "{torque_limit}"'
+                    )
+                limit = np.array(robot.effort_limit, dtype=float)
+                if np.any(limit <= 0) or not np.all(np.isfinite(limit)):
+                    raise ConfigurationError(
+                        f"The URDF of {robot.name} has no usable effort limits: {limit.tolist()}"
+                    )
+            else:
+                limit = as_joint_vector(torque_limit, robot.nv, "controller torque limit", nonnegative=False)
+                if np.any(limit <= 0):
+                    raise ConfigurationError(f"controller torque limit must be > 0, got {limit.tolist()}")
+            self._limit = limit
+        super().__init__(robot, **smnn_options)
+        if self.eps_max is not None and self.eps0 >= self.eps_max:
+            raise ConfigurationError(f"eps0 = {self.eps0} must be < eps_max = {self.eps_max}")
+
+    def reset(self) -> None:
+        """As :meth:`SMNN.reset`, plus: not saturated, filter at rest."""
+        super().reset()
+        self._scale = 1.0
+        self._frozen = False
+        self.frozen_samples = 0
+        if self._filter is not None:
+            self._filter.reset()
+
+    # ------------------------------------------------------------------ law
+    def layer_width(self) -> float:
+        """Boundary-layer width phi [rad/s] now (0 for the sign law)."""
+        if self.boundary == "fixed":
+            return float(self.phi)  # type: ignore[arg-type]
+        if self.boundary == "adaptive":
+            return self.eps / float(self.gain)  # type: ignore[arg-type]
+        return 0.0
+
+    def robust_term(self, s_vec: np.ndarray) -> np.ndarray:
+        """Us: eps sgn(S), eps sat(S / phi) or clip(g S, -eps, eps) (see the module docstring)."""
+        if self.boundary == "sign":
+            return super().robust_term(s_vec)
+        if self.boundary == "fixed":
+            return self.eps * np.clip(s_vec / self.phi, -1.0, 1.0)
+        return np.clip(self.gain * s_vec, -self.eps, self.eps)
+
+    def eps_rate(self, s_vec: np.ndarray) -> float:
+        """Eps': eta5 ||S||_1 or eta5 ||S - phi sat(S / phi)||_1, minus sigma eps."""
+        if self.eps_law == "paper":
+            rate = super().eps_rate(s_vec)
+        else:
+            rate = float(self.eta[4] * np.maximum(np.abs(s_vec) - self.layer_width(), 0.0).sum())
+        return rate - self.sigma * self.eps if self.sigma else rate
+
+    def scale_torque(self, tau: np.ndarray) -> tuple[np.ndarray, float]:
+        """Whole-vector scaling to the known limit: (c tau, c) with c = min(1, min_j limit_j / |tau_j|)."""
+        if self._limit is None:
+            return tau, 1.0
+        ratio = float(np.max(np.abs(tau) / self._limit))
+        if not ratio > 1.0:
+            return tau, 1.0
+        return tau / ratio, 1.0 / ratio
+
+    def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: RefSample) -> np.ndarray:
+        """Torque at sample t (filter, law, scaling); first advance the integral and laws unless frozen."""
+        dt = 0.0 if self._t_prev is None else t - self._t_prev
+        self._t_prev = t
+        if self._filter is not None:
+            v = self._filter(v, dt)
+        e, de = self.tracking_error(q, v, ref)
+        if dt > 0:
+            if self._frozen:
+                self.frozen_samples += 1
+            else:
+                self._advance(dt)
+        s_vec = self.sliding_surface(e, de)
+        ev = self.net.evaluate(e)
+        u = ev.y + self.robust_term(s_vec)  # Eq. 10 with the chosen Us
+        tau = self.robot.mass_matrix(q) @ u if self.torque_map == "nominal" else u
+        tau, self._scale = self.scale_torque(tau)
+        self._frozen = self.anti_windup and self._scale < 1.0
+        self._pending = (e, s_vec, ev)
+        self._last_y, self._last_s = ev.y, s_vec
+        return tau
+
+    def _advance(self, dt: float) -> None:
+        """As :meth:`SMNN._advance`, then eps projected onto [0, eps_max]."""
+        super()._advance(dt)
+        if self.eps < 0.0:
+            self.eps = 0.0
+        elif self.eps_max is not None and self.eps > self.eps_max:
+            self.eps = self.eps_max
+
+    # -------------------------------------------------------------- logging
+    def log_shapes(self) -> dict[str, tuple[int, ...]]:
+        """SMNN's signals plus the torque scale factor and the layer width."""
+        return {**super().log_shapes(), "scale": (), "phi": ()}
+
+    def write_log(self, k: int, logs: dict[str, np.ndarray]) -> None:
+        """Write this sample's signals."""
+        super().write_log(k, logs)
+        logs["scale"][k] = self._scale
+        logs["phi"][k] = self.layer_width()
+
+    def config(self) -> dict[str, Any]:
+        """SMNN's configuration plus every practical option."""
+        cfg = super().config()
+        cfg.update(
+            boundary=self.boundary,
+            phi=self.phi,
+            gain=self.gain,
+            eps_law=self.eps_law,
+            sigma=self.sigma,
+            eps_max=self.eps_max,
+            torque_limit=None if self._limit is None else self._limit.tolist(),
+            torque_scaling="whole vector" if self._limit is not None else None,
+            anti_windup=self.anti_windup,
+            velocity_cutoff=self.velocity_cutoff,
+        )
+        return cfg
+
+
+class PracticalPreset(PracticalSMNN):
+    """:class:`PracticalSMNN` with the ``practical`` preset's options (any can be overridden)."""
+
+    name = "smnn:practical"
+    preset = "practical"
+
+    def __init__(self, robot: Robot, **options: Any):
+        super().__init__(robot, **{**PRESETS[self.preset], **options})
+
+    def config(self) -> dict[str, Any]:
+        """The configuration, with the preset's name."""
+        return {**super().config(), "preset": self.preset}

@@ -1,0 +1,288 @@
+"""Practical SMNN: the literal law unchanged, the options' math, and issue 7's targets on the paper's arm.
+
+The targets run 144 ten-second closed loops (practical SMNN and computed torque,
+6 conditions, Cases 1 and 2, sinusoid and triangle, seeds 0, 1, 2) once, in a
+module fixture with a pool of 2 processes, and assert on the collected numbers.
+The exact-sensor runs use the paper's h = 0.1 ms; the probe conditions (Ts = 5 ms,
+encoder, noise, all together) use h = 0.2 ms to fit the time budget. CT does not
+use the seed, so its runs without noise are made once per (case, reference).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import pickle
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from smnn_pin.cli import build_parser, scenario_from_args
+from smnn_pin.controllers import PRESETS, make_controller
+from smnn_pin.controllers.practical import PracticalSMNN
+from smnn_pin.exceptions import ConfigurationError
+from smnn_pin.practical_study import CONDITIONS, Job, run_records
+from smnn_pin.references import RefSample
+from smnn_pin.scenario import Scenario, run
+
+#: sha256 of the 300 torques (float64, C order) of the controller (seed 0) fed the fixed state and
+#: reference sequence of :func:`_open_loop_taus`, computed with the code of commit 3b96fec (the SMNN
+#: as first committed). Open loop, so the fingerprint is the controller's alone: the closed loop's
+#: torques moved in the last bits when the plant's ABA changed convention (commit ab14894).
+LITERAL_FINGERPRINTS = {
+    "smnn": "0dc79a436f7da743a222dc5725ab184de6ede250ea6ede3d753fb7462ed04e0c",
+    "nn": "e92fae66cf326761848dad58947edeb4cfe9e65558b60a7a93b52f8490543953",
+}
+LITERAL_TAU_299 = {
+    "smnn": [346.41825763910043, 138.16914031380244],
+    "nn": [479.46751693248086, 202.10650024539524],
+}
+
+LIMIT = 250.0
+PROBES = ("ts5", "encoder_fd", "noise", "encoder_fd_noise", "all")
+CASES, REFERENCES, SEEDS = (1, 2), ("sinusoid", "triangle"), (0, 1, 2)
+
+
+def _open_loop_taus(controller: str, robot, **options) -> np.ndarray:
+    """The controller's 300 torques at Ts = 1 ms for a fixed synthetic (q, q', reference) sequence."""
+    ctrl = make_controller(controller, robot, seed=0, **options)
+    ctrl.reset()
+    taus = []
+    for k in range(300):
+        t = k * 1e-3
+        qm = np.array([np.sin(np.pi * t), 0.5 * np.sin(np.pi * t + 0.3)])
+        dqm = np.array([np.pi * np.cos(np.pi * t), 0.5 * np.pi * np.cos(np.pi * t + 0.3)])
+        ddqm = np.array([-(np.pi**2) * np.sin(np.pi * t), -0.5 * np.pi**2 * np.sin(np.pi * t + 0.3)])
+        q = qm - np.array([0.02 * np.cos(7 * t), -0.01 * np.sin(5 * t)])
+        v = dqm + np.array([0.14 * np.sin(7 * t), 0.05 * np.cos(5 * t)])
+        taus.append(ctrl.compute(t, q, v, RefSample(qm, qm, dqm, ddqm)))
+    return np.ascontiguousarray(np.array(taus), dtype=np.float64)
+
+
+def _digest(tau: np.ndarray) -> str:
+    return hashlib.sha256(tau.tobytes()).hexdigest()
+
+
+# --------------------------------------------------------------------------- the literal law
+@pytest.mark.parametrize("name", ["smnn", "nn"])
+def test_literal_controllers_are_bit_for_bit_what_they_were(two_link, name):
+    tau = _open_loop_taus(name, two_link)
+    assert tau[299].tolist() == LITERAL_TAU_299[name]
+    assert _digest(tau) == LITERAL_FINGERPRINTS[name]
+
+
+def test_practical_class_with_every_option_off_is_the_literal_law(two_link):
+    assert _digest(_open_loop_taus("smnn:custom", two_link)) == LITERAL_FINGERPRINTS["smnn"]
+    closed = [
+        run(Scenario(controller=name, case=2, seed=1, horizon=0.5, torque_limit=250.0)).tau
+        for name in ("smnn", "smnn:custom")
+    ]
+    np.testing.assert_array_equal(closed[0], closed[1])
+
+
+# --------------------------------------------------------------------------- the options' math
+def _sample(nv: int = 2) -> RefSample:
+    z = np.zeros(nv)
+    return RefSample(z, z, z, z)
+
+
+def test_boundary_layers(two_link):
+    s = np.array([0.002, -3.0])
+    adaptive = PracticalSMNN(two_link, boundary="adaptive", gain=200.0, eps0=100.0)
+    np.testing.assert_array_equal(adaptive.robust_term(s), [0.4, -100.0])
+    assert adaptive.layer_width() == 0.5
+    fixed = PracticalSMNN(two_link, boundary="fixed", phi=0.01, eps0=50.0)
+    np.testing.assert_allclose(fixed.robust_term(s), [10.0, -50.0])
+    sign = PracticalSMNN(two_link, eps0=7.0)
+    np.testing.assert_array_equal(sign.robust_term(s), [7.0, -7.0])
+
+
+def test_eps_laws(two_link):
+    s = np.array([0.3, -0.9])
+    dz = PracticalSMNN(two_link, boundary="adaptive", gain=200.0, eps_law="deadzone", eps0=100.0)
+    assert dz.eps_rate(s) == pytest.approx(48.0 * 0.4)  # only |S_2| - phi = 0.9 - 0.5 counts
+    assert dz.eps_rate(np.array([0.49, -0.5])) == 0.0  # inside the layer: no growth
+    leaky = PracticalSMNN(two_link, sigma=0.5, eps0=10.0)
+    assert leaky.eps_rate(s) == pytest.approx(48.0 * 1.2 - 5.0)
+    paper = PracticalSMNN(two_link)
+    assert paper.eps_rate(s) == pytest.approx(48.0 * 1.2)
+
+
+def test_eps_projection_onto_the_bound(two_link):
+    ctrl = PracticalSMNN(two_link, eps_max=1.0, eps0=0.5, eta=(45, 45, 5, 5, 1e6))
+    ref = RefSample(np.ones(2), np.ones(2), np.ones(2), np.zeros(2))
+    for k in range(3):
+        ctrl.compute(k * 1e-3, np.zeros(2), np.zeros(2), ref)
+    assert ctrl.eps == 1.0
+
+
+def test_whole_vector_scaling_keeps_the_direction(two_link):
+    ctrl = PracticalSMNN(two_link, torque_limit=[250.0, 100.0])
+    tau, c = ctrl.scale_torque(np.array([500.0, -150.0]))
+    assert c == 0.5
+    np.testing.assert_allclose(tau, [250.0, -75.0])
+    tau2, c2 = ctrl.scale_torque(np.array([100.0, -200.0]))
+    assert c2 == 0.5 and np.max(np.abs(tau2) / [250.0, 100.0]) == pytest.approx(1.0)
+    same, one = ctrl.scale_torque(np.array([10.0, 10.0]))
+    assert one == 1.0 and same.tolist() == [10.0, 10.0]
+
+
+@pytest.mark.parametrize("anti_windup", [True, False])
+def test_anti_windup_freezes_integral_and_laws_while_scaled(two_link, anti_windup):
+    ctrl = PracticalSMNN(two_link, torque_limit=1e-3, anti_windup=anti_windup, eps0=1.0)
+    w0, eps0 = ctrl.net.W.copy(), ctrl.eps
+    ref = RefSample(np.ones(2), np.ones(2), np.ones(2), np.zeros(2))
+    for k in range(5):
+        tau = ctrl.compute(k * 1e-3, np.zeros(2), np.zeros(2), ref)
+        assert np.max(np.abs(tau)) == pytest.approx(1e-3)
+    frozen = np.array_equal(ctrl.net.W, w0) and ctrl.eps == eps0 and not ctrl.int_e.any()
+    assert frozen is anti_windup
+    assert ctrl.frozen_samples == (4 if anti_windup else 0)
+
+
+def test_velocity_low_pass_in_the_controller(two_link):
+    ctrl = PracticalSMNN(two_link, velocity_cutoff=20.0, boundary="adaptive", gain=1.0, eps0=1e9)
+    ref = _sample()
+    ctrl.compute(0.0, np.zeros(2), np.zeros(2), ref)
+    ctrl.compute(1e-3, np.zeros(2), np.array([1.0, 0.0]), ref)
+    alpha = 1 - np.exp(-2 * np.pi * 20.0 * 1e-3)
+    np.testing.assert_allclose(ctrl._last_s, [-alpha, 0.0], rtol=1e-12)  # S = e' + ... with e' = -v_f
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"boundary": "tanh"}, "Unknown boundary \"tanh\"; valid boundaries: ['sign', 'fixed', 'adaptive']"),
+        ({"boundary": "fixed"}, 'boundary "fixed" needs phi and no gain, got phi=None, gain=None'),
+        ({"boundary": "adaptive", "gain": -2.0}, "gain must be finite and > 0 [1/s], got -2.0"),
+        ({"phi": 0.1}, 'boundary "sign" takes neither phi nor gain, got phi=0.1, gain=None'),
+        ({"eps_law": "fast"}, "Unknown eps law \"fast\"; valid eps laws: ['paper', 'deadzone']"),
+        (
+            {"eps_law": "deadzone"},
+            'eps law "deadzone" needs a boundary layer (boundary "fixed" or "adaptive"), got "sign"',
+        ),
+        ({"sigma": -1.0}, "sigma must be finite and >= 0 [1/s], got -1.0"),
+        ({"eps_max": 10.0, "eps0": 20.0}, "eps0 = 20.0 must be < eps_max = 10.0"),
+        ({"torque_limit": -5.0}, "controller torque limit must be > 0, got [-5.0, -5.0]"),
+        ({"torque_limit": "max"}, 'torque_limit must be None, "urdf" or numbers [N m], got "max"'),
+        ({"velocity_cutoff": 0}, "velocity_cutoff must be finite and > 0 [Hz], got 0"),
+        ({"anti_windup": 1}, "anti_windup must be True or False, got 1"),
+    ],
+)
+def test_bad_options_are_refused_with_the_value(two_link, options, message):
+    with pytest.raises(ConfigurationError) as err:
+        PracticalSMNN(two_link, **options)
+    assert str(err.value) == message
+
+
+def test_preset_registry_config_and_cli(two_link):
+    ctrl = make_controller("smnn:practical", two_link, seed=1)
+    cfg = ctrl.config()
+    assert cfg["name"] == "smnn:practical" and cfg["preset"] == "practical"
+    for key, value in PRESETS["practical"].items():
+        expected = [value, value] if key == "torque_limit" else value
+        assert cfg[key] == expected
+    assert make_controller("smnn:practical", two_link, gain=100.0).config()["gain"] == 100.0
+    args = build_parser().parse_args(["run", "--preset", "practical", "--case", "2"])
+    sc = scenario_from_args(args)
+    assert sc.controller == "smnn:practical" and sc.case == 2
+    assert scenario_from_args(build_parser().parse_args(["run"])).controller == "ct"
+
+
+# --------------------------------------------------------------------------- issue 7's targets
+def _jobs() -> list[Job]:
+    out = []
+    for cond in ("exact", *PROBES):
+        h = 1e-4 if cond == "exact" else 2e-4
+        noisy = (CONDITIONS[cond][2] or {}).get("velocity_noise", 0) > 0
+        for case in CASES:
+            for ref in REFERENCES:
+                for seed in SEEDS:
+                    out.append(Job("practical SMNN", cond, case, ref, seed, h))
+                    if noisy or seed == SEEDS[0]:
+                        out.append(Job("CT", cond, case, ref, seed, h))
+    return out
+
+
+def _compute() -> dict[tuple[str, str, int, str, int], dict]:
+    jobs = _jobs()
+    records = run_records(jobs, workers=2)
+    return {(j.controller, j.condition, j.case, j.reference, j.seed): r for j, r in zip(jobs, records)}
+
+
+@pytest.fixture(scope="module")
+def targets(request):
+    """Every run's numbers, computed once per test session (shared between xdist workers)."""
+    workerinput = getattr(request.config, "workerinput", None)
+    if workerinput is None:
+        return _compute()
+    path = Path(tempfile.gettempdir()) / f"smnn_pin_practical_{workerinput['testrunuid']}.pkl"
+    with open(path.with_suffix(".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if path.exists():
+            return pickle.loads(path.read_bytes())
+        data = _compute()
+        path.write_bytes(pickle.dumps(data))
+        return data
+
+
+def _practical(targets):
+    return {k: v for k, v in targets.items() if k[0] == "practical SMNN"}
+
+
+def _ct(targets, key):
+    _, cond, case, ref, seed = key
+    noisy = (CONDITIONS[cond][2] or {}).get("velocity_noise", 0) > 0
+    return targets[("CT", cond, case, ref, seed if noisy else SEEDS[0])]
+
+
+def test_every_run_was_made(targets):
+    assert len(_practical(targets)) == 6 * 2 * 2 * 3
+
+
+def test_target1_accuracy(targets):
+    for key, rec in _practical(targets).items():
+        ct = _ct(targets, key)
+        for phase in ("rms_e_2_6", "rms_e_6_10"):
+            assert max(rec[phase]) <= 0.02, (key, phase, rec[phase])
+            assert np.all(np.array(rec[phase]) <= 0.2 * np.array(ct[phase])), (
+                key,
+                phase,
+                rec[phase],
+                ct[phase],
+            )
+        assert max(rec["max_e_8_10"]) <= 0.06, (key, rec["max_e_8_10"])
+
+
+def test_target2_torque(targets):
+    for key, rec in _practical(targets).items():
+        assert max(rec["peak_tau_cmd"]) <= LIMIT + 1e-9, (key, rec["peak_tau_cmd"])  # commanded, from t = 0
+        assert max(rec["peak_tau"]) <= LIMIT + 1e-9, key
+        ct = _ct(targets, key)
+        ratio = np.array(rec["rms_tau"]) / np.array(ct["rms_tau"])
+        assert np.all(ratio <= 1.15), (key, rec["rms_tau"], ct["rms_tau"])
+
+
+@pytest.mark.parametrize(
+    ("condition", "bound"), [("exact", (1.0, 0.5)), ("encoder_fd_noise", (15.0, 7.0)), ("all", (25.0, 12.0))]
+)
+def test_target3_smoothness(targets, condition, bound):
+    for key, rec in _practical(targets).items():
+        if key[1] == condition:
+            assert np.all(np.array(rec["smoothness"]) <= bound), (key, rec["smoothness"])
+
+
+def test_target4_eps_bounded(targets):
+    for key, rec in _practical(targets).items():
+        assert not rec["nan"], key
+        assert rec["eps_10"] <= 150.0, (key, rec["eps_10"])
+        assert rec["eps_max"] == 300.0
+        assert rec["eps_peak"] < rec["eps_max"], (key, rec["eps_peak"])
+
+
+def test_target5_no_run_loses_the_arm(targets):
+    for key, rec in _practical(targets).items():
+        assert not rec["lost"] and not rec["diverged"], (key, rec["max_e"])
+        assert rec["t_end"] == pytest.approx(10.0)

@@ -1,0 +1,148 @@
+"""Sensor model: encoder quantization, finite-difference velocity, seeded noise, low-pass."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from smnn_pin.exceptions import ConfigurationError
+from smnn_pin.scenario import Scenario, run
+from smnn_pin.sensors import JointSensor, LowPass, make_sensor
+
+
+def test_quantization_is_nearest_count(rng):
+    sensor = JointSensor(counts_per_rev=2**16)
+    r = 2 * math.pi / 2**16
+    assert sensor.resolution == pytest.approx(r, rel=0, abs=0)
+    q = rng.uniform(-3, 3, size=(1000, 2))
+    qm = np.array([sensor.quantize(x) for x in q])
+    counts = qm / r
+    np.testing.assert_allclose(counts, np.round(counts), rtol=0, atol=1e-6)
+    assert np.abs(qm - q).max() <= r / 2 + 1e-15
+
+
+def test_finite_difference_velocity_of_a_ramp_at_the_sample_period():
+    sensor = JointSensor(velocity="fd")
+    ts, slope = 5e-3, np.array([0.3, -1.2])
+    out = [sensor.measure(k * ts, 0.1 + slope * k * ts, np.zeros(2)) for k in range(6)]
+    np.testing.assert_array_equal(out[0][1], np.zeros(2))  # no predecessor at the first sample
+    for _, v in out[1:]:
+        np.testing.assert_allclose(v, slope, rtol=1e-9)
+
+
+def test_finite_difference_of_quantized_position_moves_in_counts():
+    sensor = JointSensor(counts_per_rev=2**16, velocity="fd")
+    r, ts = 2 * math.pi / 2**16, 1e-3
+    vs = [sensor.measure(k * ts, np.array([0.05 * k * ts]), np.zeros(1))[1][0] for k in range(200)]
+    steps = np.array(vs) * ts / r
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)  # whole counts per sample
+    assert np.mean(vs[1:]) == pytest.approx(0.05, rel=0.05)
+
+
+def test_measured_velocity_is_exact_without_noise_and_a_copy():
+    sensor = JointSensor()
+    q, v = np.array([0.1, 0.2]), np.array([1.0, -2.0])
+    qm, vm = sensor.measure(0.0, q, v)
+    np.testing.assert_array_equal(qm, q)
+    np.testing.assert_array_equal(vm, v)
+    vm[0] = 5.0
+    assert v[0] == 1.0
+
+
+def test_noise_is_white_seeded_and_reset_reseeds():
+    sensor = JointSensor(velocity_noise=0.01, seed=3)
+    samples = np.array([sensor.measure(k * 1e-3, np.zeros(2), np.zeros(2))[1] for k in range(20000)])
+    assert samples.std() == pytest.approx(0.01, rel=0.03)
+    assert abs(samples.mean()) < 3 * 0.01 / math.sqrt(samples.size)
+    lag1 = np.corrcoef(samples[1:, 0], samples[:-1, 0])[0, 1]
+    assert abs(lag1) < 0.05
+    sensor.reset()
+    again = np.array([sensor.measure(k * 1e-3, np.zeros(2), np.zeros(2))[1] for k in range(20000)])
+    np.testing.assert_array_equal(samples, again)
+    other = JointSensor(velocity_noise=0.01, seed=4)
+    assert not np.array_equal(other.measure(0.0, np.zeros(2), np.zeros(2))[1], samples[0])
+
+
+def test_low_pass_step_response_is_exact_for_a_held_input():
+    lp = LowPass(20.0)
+    dt = 1e-3
+    y0 = lp(np.zeros(1), dt)
+    np.testing.assert_array_equal(y0, np.zeros(1))  # starts on its first input
+    ys = np.array([lp(np.ones(1), dt)[0] for _ in range(50)])
+    k = np.arange(1, 51)
+    np.testing.assert_allclose(ys, 1 - np.exp(-2 * math.pi * 20.0 * k * dt), rtol=1e-12)
+
+
+def test_sensor_low_pass_filters_the_velocity():
+    sensor = JointSensor(velocity_noise=0.1, cutoff_hz=20.0, seed=0)
+    raw = JointSensor(velocity_noise=0.1, seed=0)
+    f = np.array([sensor.measure(k * 1e-3, np.zeros(1), np.zeros(1))[1][0] for k in range(5000)])
+    r = np.array([raw.measure(k * 1e-3, np.zeros(1), np.zeros(1))[1][0] for k in range(5000)])
+    alpha = 1 - math.exp(-2 * math.pi * 20 * 1e-3)
+    # white noise through y_k = y_{k-1} + alpha (x_k - y_{k-1}): variance ratio alpha / (2 - alpha)
+    assert f[100:].std() / r.std() == pytest.approx(math.sqrt(alpha / (2 - alpha)), rel=0.1)
+
+
+def test_config_records_everything():
+    cfg = JointSensor(
+        counts_per_rev=4096, velocity="fd", velocity_noise=0.02, cutoff_hz=15.0, seed=7
+    ).config()
+    assert cfg["counts_per_rev"] == 4096
+    assert cfg["resolution_rad"] == pytest.approx(2 * math.pi / 4096)
+    assert cfg["velocity"] == "fd"
+    assert cfg["velocity_noise"] == 0.02
+    assert cfg["cutoff_hz"] == 15.0
+    assert cfg["seed"] == 7
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"counts_per_rev": 1}, "counts_per_rev must be None or an integer >= 2, got 1"),
+        ({"counts_per_rev": 100.5}, "counts_per_rev must be None or an integer >= 2, got 100.5"),
+        ({"velocity": "gyro"}, "Unknown velocity source \"gyro\"; valid sources: ['measured', 'fd']"),
+        ({"velocity_noise": -0.1}, "velocity_noise must be finite and >= 0 [rad/s], got -0.1"),
+        ({"cutoff_hz": 0.0}, "Low-pass cutoff must be finite and > 0 [Hz], got 0.0"),
+        ({"seed": 1.5}, "sensor seed must be an integer, got 1.5"),
+    ],
+)
+def test_bad_options_are_refused_with_the_value(options, message):
+    with pytest.raises(ConfigurationError) as err:
+        JointSensor(**options)
+    assert str(err.value) == message
+
+
+def test_make_sensor_spec():
+    assert make_sensor(None) is None
+    sensor = make_sensor({"velocity": "fd"}, seed=5)
+    assert sensor is not None and sensor.seed == 5 and sensor.velocity == "fd"
+    assert make_sensor({"seed": 9}, seed=5).seed == 9
+    with pytest.raises(ConfigurationError, match=r"Unknown sensor options \['bits'\]; valid options"):
+        make_sensor({"bits": 16})
+    with pytest.raises(ConfigurationError, match="A sensor spec must be None or a dict, got list"):
+        make_sensor([1, 2])
+
+
+def test_quantization_needs_nq_equal_nv():
+    sensor = JointSensor(counts_per_rev=1024)
+    with pytest.raises(ConfigurationError, match=r"need nq == nv \(no continuous joints\)"):
+        sensor.measure(0.0, np.zeros(2), np.zeros(1))
+
+
+def test_scenario_sensor_is_validated_recorded_and_deterministic():
+    with pytest.raises(ConfigurationError, match="Unknown velocity source"):
+        Scenario(sensor={"velocity": "gyro"})
+    spec = {"counts_per_rev": 2**12, "velocity": "fd", "velocity_noise": 0.05}
+    sc = Scenario(controller="ct", horizon=0.3, seed=4, sensor=spec)
+    a, b = run(sc), run(sc)
+    np.testing.assert_array_equal(a.tau, b.tau)
+    assert a.config["sensor"] == make_sensor(spec, 4).config()
+    assert a.config["sensor"]["seed"] == 4
+    assert a.config["scenario"]["sensor"] == spec
+    exact = run(sc.with_(sensor=None))
+    assert exact.config["sensor"] is None
+    assert not np.array_equal(exact.tau, a.tau)
+    # CT with a coarse encoder and noisy FD velocity still tracks (the sensor is in the loop)
+    assert np.abs(a.e).max() < 0.01
