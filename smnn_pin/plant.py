@@ -254,26 +254,26 @@ class Plant:
         smooth = self.friction is None and (
             self.disturbance is None or t0 + n_sub * h <= self.disturbance.t_on
         )
+        if smooth:  # no state- or time-dependent external torque: ABA directly
+
+            def acc(t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+                return aba(model, data, q, v, tau, world)
+
+        else:
+            acc = self.acceleration
         h2, h6, hh2, hh6 = 0.5 * h, h / 6.0, 0.5 * h * h, h * h / 6.0
         hh4 = 0.25 * h * h
-        acc = self.acceleration
         for j in range(n_sub):
+            # Classical RK4 on (q' = v, v' = a) with the q stages folded:
+            # q2 = q + h/2 v, q3 = q2 + h^2/4 a1, q4 = q + h v + h^2/2 a2,
+            # q+ = q + h v + h^2/6 (a1 + a2 + a3). 24 vector operations per step.
             t = t0 + j * h
-            if smooth:  # no state- or time-dependent external torque: call ABA directly
-                a1 = aba(model, data, q, v, tau, world)
-                a2 = aba(model, data, q + h2 * v, v + h2 * a1, tau, world)
-                v3 = v + h2 * a2
-                a3 = aba(model, data, q + h2 * v + hh4 * a1, v3, tau, world)
-                qhv = q + h * v
-                a4 = aba(model, data, qhv + hh2 * a2, v + h * a3, tau, world)
-            else:
-                a1 = acc(t, q, v, tau)
-                a2 = acc(t + h2, q + h2 * v, v + h2 * a1, tau)
-                v3 = v + h2 * a2
-                a3 = acc(t + h2, q + h2 * v + hh4 * a1, v3, tau)
-                qhv = q + h * v
-                a4 = acc(t + h, qhv + hh2 * a2, v + h * a3, tau)
-            # RK4 for (q' = v, v' = a): the q increment reduces to h v + h^2/6 (a1 + a2 + a3).
+            a1 = acc(t, q, v, tau)
+            q2 = q + h2 * v
+            a2 = acc(t + h2, q2, v + h2 * a1, tau)
+            a3 = acc(t + h2, q2 + hh4 * a1, v + h2 * a2, tau)
+            qhv = q + h * v
+            a4 = acc(t + h, qhv + hh2 * a2, v + h * a3, tau)
             q = qhv + hh6 * (a1 + a2 + a3)
             v = v + h6 * (a1 + 2.0 * (a2 + a3) + a4)
         return q, v

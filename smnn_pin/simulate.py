@@ -19,7 +19,7 @@ import numpy as np
 from .controllers.base import Controller
 from .exceptions import ConfigurationError, ShapeError, SimulationDiverged
 from .plant import Plant
-from .references import Reference, RefTrajectory
+from .references import Reference, RefSample, RefTrajectory
 
 
 class Sensor(Protocol):
@@ -201,42 +201,52 @@ def simulate(
     write_log = controller.write_log
     limit = plant.limit
     advance = plant.advance
-    sample = ref.sample
+    # Per-sample work stays free of Python-object churn: times as floats, one
+    # RefSample of row views per sample, and cheap norm bounds that only fall
+    # back to the exact max-abs test when they could fail (max |x_i| <= ||x||).
+    samples = zip(t_arr.tolist(), map(RefSample, ref.qd, ref.qm, ref.dqm, ref.ddqm))
+    event_times = [event.t for event in plant.payload_events]
+    next_event = 0
+    state_limit2 = divergence_limit**2
+    torque_limit = divergence_limit * 1e3
+    torque_limit2 = torque_limit**2
     divergence: str | None = None
     last = n  # last sample kept in the result
     k_fail = n  # sample at which a divergence was detected
     start = time.perf_counter()
-    for k in range(n + 1):
-        t = t_arr[k]
-        if plant.payload_events:
+    for k, (t, ref_k) in enumerate(samples):
+        if next_event < len(event_times) and t >= event_times[next_event] - 1e-12:
             for label in plant.apply_events(t):
-                events.append((float(t), label))
+                events.append((t, label))
+                next_event += 1
         if dist_pending and t >= dist.t_on - 1e-12:  # type: ignore[union-attr]
-            events.append((float(t), "disturbance on"))
+            events.append((t, "disturbance on"))
             dist_pending = False
-        peak = max(np.abs(q).max(), np.abs(v).max())
-        if not peak < divergence_limit:
-            what = "is not finite" if not np.isfinite(peak) else f"reached {peak:.3g}"
-            divergence = f"state {what} (limit {divergence_limit:g})"
-            last, k_fail = k - 1, k
-            break
+        if not q @ q + v @ v < state_limit2:
+            peak = max(np.abs(q).max(), np.abs(v).max())
+            if not peak < divergence_limit:
+                what = "is not finite" if not np.isfinite(peak) else f"reached {peak:.3g}"
+                divergence = f"state {what} (limit {divergence_limit:g})"
+                last, k_fail = k - 1, k
+                break
         q_log[k] = q
         v_log[k] = v
         if measure is not None:
             qs, vs = measure(t, q, v)
-            tau_c = compute(t, qs, vs, sample(k))
+            tau_c = compute(t, qs, vs, ref_k)
         else:
-            tau_c = compute(t, q, v, sample(k))
+            tau_c = compute(t, q, v, ref_k)
         write_log(k, logs)
         cmd_log[k] = tau_c
         tau = limit(tau_c)
         tau_log[k] = tau
-        peak = np.abs(tau).max()
-        if not peak < divergence_limit * 1e3:
-            what = "is not finite" if not np.isfinite(peak) else f"reached {peak:.3g} N m"
-            divergence = f"controller torque {what}"
-            last, k_fail = k, k
-            break
+        if not tau @ tau < torque_limit2:
+            peak = np.abs(tau).max()
+            if not peak < torque_limit:
+                what = "is not finite" if not np.isfinite(peak) else f"reached {peak:.3g} N m"
+                divergence = f"controller torque {what}"
+                last, k_fail = k, k
+                break
         if k < n:
             q, v = advance(t, q, v, tau, n_sub, substep)
     wall = time.perf_counter() - start

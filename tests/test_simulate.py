@@ -305,3 +305,16 @@ def test_scenario_run_returns_the_partial_result():
     assert res.diverged and res.t[-1] < 1.0
     with pytest.raises(SimulationDiverged):
         run(scenario, raise_on_divergence=True)
+
+
+def test_divergence_limit_is_on_the_largest_entry(two_link):
+    """The limit applies to max |q_i|, |v_i| (not to a norm): 0.95 rad on both joints is fine at 1.0."""
+    pose = np.array([0.95, 0.95])
+    ctrl = PDGravity(two_link.copy())
+    res = simulate(Plant(two_link), ctrl, hold(two_link, pose), horizon=0.05, q0=pose, divergence_limit=1.0)
+    assert not res.diverged and np.linalg.norm(res.q[-1]) > 1.0
+    with pytest.raises(SimulationDiverged, match=r"state reached 1.05 \(limit 1\)$") as err:
+        simulate(
+            Plant(two_link), ctrl, hold(two_link, pose), horizon=0.05, q0=[1.05, 0.0], divergence_limit=1.0
+        )
+    assert err.value.time == 0.0 and len(err.value.result.t) == 0
