@@ -617,20 +617,35 @@ class _Lockstep:
             out[pos] = part
         return out
 
+    def _tl(self, t: float, on: np.ndarray) -> np.ndarray:
+        """TL(t) = amplitude sin(omega t) for the members in ``on``, zero for the others."""
+        tl = np.zeros((on.size, self.nv))
+        for w in self.omegas:
+            sel = on & (self.a_omega == w)
+            tl[sel] = self.a_amp[sel] * np.sin(w * t)
+        return tl
+
     def _acc(
-        self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dist: np.ndarray | None
+        self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dist: tuple[Any, ...] | None
     ) -> np.ndarray:
-        """Plant.acceleration / the smooth path: ABA(q, v, tau - F(v) - TL(t)) for every active member."""
+        """Plant.acceleration / the smooth path: ABA(q, v, tau - F(v) - TL(t)) for every active member.
+
+        ``dist`` (from :meth:`_advance`): the members that may feel TL in this
+        period, the earliest and latest of their switch-on times, and whether they
+        are all the members with a disturbance and share one omega.
+        """
         ext = None
         if self.any_fric:
             ext = self.a_visc * v + self.a_coul * np.sign(v)
         if dist is not None:
-            on = dist & ~(t < self.a_t_on)
-            if on.any():
-                tl = np.zeros(v.shape)
-                for w in self.omegas:
-                    sel = on & (self.a_omega == w)
-                    tl[sel] = self.a_amp[sel] * np.sin(w * t)
+            mask, t_first, t_last, simple = dist
+            tl = None
+            if t >= t_last:  # Disturbance.torque: None while t < t_on
+                # members without a disturbance have zero amplitude rows
+                tl = self.a_amp * np.sin(self.omegas[0] * t) if simple else self._tl(t, mask)
+            elif t >= t_first:
+                tl = self._tl(t, mask & ~(t < self.a_t_on))
+            if tl is not None:
                 ext = tl if ext is None else ext + tl
         return self._aba(q, v, tau if ext is None else tau - ext)
 
@@ -642,9 +657,11 @@ class _Lockstep:
         if self.any_dist:
             # members without friction take the smooth path (no TL) while t0 + n h <= t_on
             smooth = ~self.a_fric & (t0 + n_sub * h <= self.a_t_on)
-            dist = self.a_has_dist & ~smooth
-            if not dist.any():
-                dist = None
+            mask = self.a_has_dist & ~smooth
+            if mask.any():
+                t_on = self.a_t_on[mask]
+                simple = len(self.omegas) == 1 and bool(np.array_equal(mask, self.a_has_dist))
+                dist = (mask, float(t_on.min()), float(t_on.max()), simple)
         h2, h6, hh2, hh6 = 0.5 * h, h / 6.0, 0.5 * h * h, h * h / 6.0
         hh4 = 0.25 * h * h
         acc = self._acc

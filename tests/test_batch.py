@@ -14,10 +14,10 @@ from smnn_pin.simulate import simulate
 
 #: Short paper-arm runs (h = 0.5 ms, so two RK4 substeps per sample) with every
 #: feature the batch must reproduce: payload events with different masses (so
-#: different plant models after 0.4 s), friction, the disturbance from 0.8 s,
+#: different plant models after 0.3 s), friction, the disturbance from 0.5 s,
 #: both references, torque limits, every vectorised controller, and members
 #: diverging on purpose through the torque check and through the state check.
-PAPER = dict(horizon=1.2, substep=5e-4, payload_time=0.4, disturbance_time=0.8)
+PAPER = dict(horizon=1.2, substep=5e-4, payload_time=0.3, disturbance_time=0.5)
 MEMBERS = [
     Scenario(controller="ct", case=2, **PAPER),
     Scenario(controller="smnn", seed=1, case=2, **PAPER),
@@ -34,6 +34,11 @@ MEMBERS = [
         torque_limit=5e5,
         **PAPER,
     ),
+    # a later switch-on, inside a controller period (some RK4 stages before it, some after), with and
+    # without friction; and a member without any disturbance
+    Scenario(controller="smnn", seed=7, case=2, **{**PAPER, "disturbance_time": 0.70025}),
+    Scenario(controller="ct", **{**PAPER, "disturbance_time": 0.70025}),
+    Scenario(controller="nn", seed=8, **{**PAPER, "disturbance_time": None}),
 ]
 DIVERGING = {7: "controller torque", 8: "state"}
 
@@ -101,7 +106,7 @@ def test_members_with_different_payloads_get_their_own_model_pool(monkeypatch):
 
     monkeypatch.setattr(batch_mod._Pools, "pool", spy)
     simulate_batch([MEMBERS[1], MEMBERS[2], MEMBERS[3]], threads=1)
-    # before 0.4 s one model; after it 1 kg, 2.5 kg, and the unchanged one (0 kg)
+    # before 0.3 s one model; after it 1 kg, 2.5 kg, and the unchanged one (0 kg)
     assert len(set(keys)) == 3
 
 
