@@ -13,12 +13,14 @@ Conditions (:data:`CONDITIONS`) change the controller period and the sensor.
   controller) as the worst run and count the lost ones;
 * :func:`practical_figure` plots |e| (log) and torque of one run per controller.
 
-A run is *lost* when it diverged (non-finite or runaway state) or its error
-exceeded :data:`LOST_ERROR` = 1 rad (the reference's amplitude) anywhere.
+A run is *lost* when it diverged (non-finite or runaway state), stopped
+early, or its error exceeded :data:`LOST_ERROR` = pi rad anywhere (the arm
+went around; the same rule as ``smnn-pin paper``'s table).
 """
 
 from __future__ import annotations
 
+import math
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,8 +34,8 @@ from .scenario import Scenario, run
 
 #: The torque limit of every compared controller [N m].
 TORQUE_LIMIT = 250.0
-#: |e| above this [rad] anywhere means the arm was lost.
-LOST_ERROR = 1.0
+#: |e| above this [rad] anywhere means the arm was lost (went around).
+LOST_ERROR = math.pi
 #: The issue's hardware-like encoder: 2^16 counts per revolution.
 ENCODER_COUNTS = 2**16
 #: White noise on the velocity [rad/s].
@@ -322,20 +324,34 @@ def practical_figure(
 
     results = {c: run(Job(c, condition, case, reference, seed, substep).scenario()) for c in controllers}
     colors = {"CT": "tab:blue", "practical SMNN": "tab:green"}
-    fig, axes = plt.subplots(3, 2, figsize=(11, 8.5), sharex="row")
+    fig, axes = plt.subplots(4, 2, figsize=(11, 10.5))
     for j in range(2):
+        small = []  # torque range of the controllers that are not the literal law, in the zoom
         for label, res in results.items():
             color = colors.get(label, "tab:red")
-            lw = 0.6 if "literal" in label else 1.0
-            axes[0, j].semilogy(res.t, np.maximum(np.abs(res.e[:, j]), 1e-7), color=color, lw=lw, label=label)
-            axes[1, j].plot(res.t, res.tau[:, j], color=color, lw=lw, label=label)
+            literal = "literal" in label
+            lw, z = (0.6, 1) if literal else (1.2, 2)
             mask = (res.t >= zoom[0]) & (res.t <= zoom[1])
-            axes[2, j].step(res.t[mask], res.tau[mask, j], where="post", color=color, lw=lw, label=label)
+            axes[0, j].semilogy(
+                res.t, np.maximum(np.abs(res.e[:, j]), 1e-7), color=color, lw=lw, label=label, zorder=z
+            )
+            axes[1, j].plot(res.t, res.tau[:, j], color=color, lw=lw, label=label, zorder=z)
+            axes[2, j].step(
+                res.t[mask], res.tau[mask, j], where="post", color=color, lw=lw, label=label, zorder=z
+            )
+            if not literal:
+                axes[3, j].step(res.t[mask], res.tau[mask, j], where="post", color=color, lw=lw, label=label)
+                small.append(res.tau[mask, j])
+        if small:
+            lo, hi = float(np.min(np.concatenate(small))), float(np.max(np.concatenate(small)))
+            pad = max(2.0, 0.15 * (hi - lo))
+            axes[3, j].set_ylim(lo - pad, hi + pad)
         axes[0, j].set_title(f"joint {j + 1}")
         axes[0, j].set_ylabel("|e| [rad]")
         axes[1, j].set_ylabel("applied torque [N m]")
-        axes[2, j].set_ylabel(f"torque, zoom {zoom[0]:g}-{zoom[1]:g} s [N m]")
-        axes[2, j].set_xlabel("t [s]")
+        axes[2, j].set_ylabel(f"zoom {zoom[0]:g}-{zoom[1]:g} s [N m]")
+        axes[3, j].set_ylabel("same zoom, without\nthe literal law [N m]")
+        axes[3, j].set_xlabel("t [s]")
         for ax in axes[:, j]:
             ax.grid(True, alpha=0.3)
         for t_event in (2.0, 6.0):
@@ -343,9 +359,10 @@ def practical_figure(
             axes[1, j].axvline(t_event, color="k", lw=0.5, ls=":")
     axes[0, 0].legend(loc="lower right", fontsize=8)
     label = CONDITIONS[condition][0]
-    fig.suptitle(
-        f"Paper's arm, Case {case}, {reference}, seed {seed}, {label}; CT and practical SMNN at 250 N m"
+    limits = ", ".join(
+        f"{c}: {'none' if CONTROLLERS[c][2] is None else f'{CONTROLLERS[c][2]:g} N m'}" for c in results
     )
+    fig.suptitle(f"Paper's arm, Case {case}, {reference}, seed {seed}, {label}\ntorque limits: {limits}")
     fig.tight_layout()
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
