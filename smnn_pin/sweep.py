@@ -70,11 +70,13 @@ class AxisSpec:
         target: Scenario field it sets, or ``option:NAME`` for a controller option.
         kind: ``int``, ``float`` or ``str`` (the type of each value).
         doc: One line for help texts.
+        label: Plot axis label (with the unit).
     """
 
     target: str
     kind: str
     doc: str
+    label: str = ""
 
 
 #: The axes a sweep can vary.
@@ -83,21 +85,32 @@ AXES: dict[str, AxisSpec] = {
         "controller", "str", "controller registry names (ct, smnn, nn, smnn:practical, ...)"
     ),
     "seed": AxisSpec("seed", "int", "seeds (NN initialisation); a:b is range(a, b)"),
-    "payload": AxisSpec("payload_mass", "float", "payload added at payload time [kg]"),
-    "payload_fraction": AxisSpec("payload_fraction", "float", "generic rule: payload / robot mass"),
-    "payload_time": AxisSpec("payload_time", "float", "when the payload is added [s]"),
-    "friction_scale": AxisSpec("friction_scale", "float", "factor on the Case 2 friction"),
-    "disturbance_scale": AxisSpec("disturbance_scale", "float", "factor on the disturbance amplitude"),
-    "disturbance_time": AxisSpec("disturbance_time", "float", "when the disturbance starts [s]"),
-    "case": AxisSpec("case", "int", "1 (no friction) or 2 (friction)"),
+    "payload": AxisSpec("payload_mass", "float", "payload added at payload time [kg]", "payload [kg]"),
+    "payload_fraction": AxisSpec(
+        "payload_fraction", "float", "generic rule: payload / robot mass", "payload / robot mass"
+    ),
+    "payload_time": AxisSpec("payload_time", "float", "when the payload is added [s]", "payload time [s]"),
+    "friction_scale": AxisSpec(
+        "friction_scale", "float", "factor on the Case 2 friction", "friction / Case 2 friction"
+    ),
+    "disturbance_scale": AxisSpec(
+        "disturbance_scale",
+        "float",
+        "factor on the disturbance amplitude",
+        "disturbance / rule's disturbance",
+    ),
+    "disturbance_time": AxisSpec(
+        "disturbance_time", "float", "when the disturbance starts [s]", "disturbance time [s]"
+    ),
+    "case": AxisSpec("case", "int", "1 (no friction) or 2 (friction)", "case"),
     "reference": AxisSpec("reference", "str", "sinusoid, triangle or constant"),
     "robot": AxisSpec("robot", "str", "robot names or URDF paths"),
-    "amplitude": AxisSpec("amplitude", "float", "reference amplitude [rad]"),
-    "ts": AxisSpec("ts", "float", "controller period [s]"),
-    "substep": AxisSpec("substep", "float", "RK4 step [s]"),
-    "torque_limit": AxisSpec("torque_limit", "float", "plant torque limit [N m]"),
-    "lam": AxisSpec("option:lam", "float", "controller bandwidth lam [1/s]"),
-    "hidden": AxisSpec("option:hidden", "int", "SMNN hidden neurons"),
+    "amplitude": AxisSpec("amplitude", "float", "reference amplitude [rad]", "reference amplitude [rad]"),
+    "ts": AxisSpec("ts", "float", "controller period [s]", "Ts [s]"),
+    "substep": AxisSpec("substep", "float", "RK4 step [s]", "RK4 step h [s]"),
+    "torque_limit": AxisSpec("torque_limit", "float", "plant torque limit [N m]", "torque limit [N m]"),
+    "lam": AxisSpec("option:lam", "float", "controller bandwidth lam [1/s]", "lam [1/s]"),
+    "hidden": AxisSpec("option:hidden", "int", "SMNN hidden neurons", "hidden neurons"),
     "torque_map": AxisSpec("option:torque_map", "str", "SMNN torque map: nominal or identity"),
 }
 
@@ -879,7 +892,7 @@ def figures(result: SweepResult) -> dict[str, Any]:
             (line,) = ax.plot(xs, med, "o-", label=c)
             ax.fill_between(xs, lo, hi, color=line.get_color(), alpha=0.2)
         ax.set_yscale("log")
-        ax.set_xlabel(f"{axis} ({AXES[axis].doc})")
+        ax.set_xlabel(AXES[axis].label or axis)
         ax.set_ylabel("RMS tracking error over the run [rad]")
         ax.set_title(_title(result, f"RMS error against {axis}: median, 5-95 %"), fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
@@ -890,7 +903,8 @@ def figures(result: SweepResult) -> dict[str, Any]:
 
 def _title(result: SweepResult, what: str) -> str:
     base = result.sweep.base
-    return f"{what} - {base.robot}, case {base.case}, {base.reference}, {len(result.rows)} runs"
+    axes = ", ".join(f"{k} x {len(v)}" for k, v in result.sweep.axes.items() if k != "controller")
+    return f"{what}\n{base.robot}, case {base.case}, {base.reference}; {len(result.rows)} runs ({axes})"
 
 
 # ----------------------------------------------------------------------- CLI
