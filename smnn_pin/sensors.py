@@ -107,8 +107,12 @@ class JointSensor:
             )
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
             raise ConfigurationError(f"sensor seed must be an integer, got {seed!r}")
-        self.counts_per_rev = None if counts_per_rev is None else int(counts_per_rev)
-        self.resolution = None if counts_per_rev is None else 2.0 * math.pi / self.counts_per_rev
+        #: Counts per revolution (None: exact position) and the resolution 2 pi / counts [rad].
+        self.counts_per_rev: int | None = None
+        self.resolution: float | None = None
+        if counts_per_rev is not None:
+            self.counts_per_rev = int(counts_per_rev)
+            self.resolution = 2.0 * math.pi / self.counts_per_rev
         self.velocity = velocity
         self.velocity_noise = float(velocity_noise)
         self.filter = None if cutoff_hz is None else LowPass(cutoff_hz)

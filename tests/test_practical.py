@@ -1,6 +1,6 @@
 """Practical SMNN: the literal law unchanged, the options' math, and issue 7's targets on the paper's arm.
 
-The targets run 144 ten-second closed loops (practical SMNN and computed torque,
+The targets run 120 ten-second closed loops (practical SMNN and computed torque,
 6 conditions, Cases 1 and 2, sinusoid and triangle, seeds 0, 1, 2) once, in a
 module fixture with a pool of 2 processes, and assert on the collected numbers.
 The exact-sensor runs use the paper's h = 0.1 ms; the probe conditions (Ts = 5 ms,

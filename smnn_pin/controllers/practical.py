@@ -154,7 +154,6 @@ class PracticalSMNN(SMNN):
         self.sigma = float(sigma)
         self.eps_max = None if eps_max is None else _positive(eps_max, "eps_max", "rad/s^2")
         self.anti_windup = anti_windup
-        self.torque_limit_spec = torque_limit
         self.velocity_cutoff = (
             None if velocity_cutoff is None else _positive(velocity_cutoff, "velocity_cutoff", "Hz")
         )
