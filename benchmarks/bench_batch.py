@@ -1,0 +1,121 @@
+"""Lockstep batches and sweeps against the single-run loop (issue 8, performance targets).
+
+Figures, each printed next to the single-run loop measured in this process:
+
+1. the single-run loop (``simulate``) of a 10 s computed-torque run on UR5,
+   Ts = 1 ms, RK4 h = 1 ms (the paper's scenario rules: payload at 2 s,
+   disturbance at 6 s);
+2. the per-run cost of the same run in a 256-run batch, 1 thread (target <= 0.08 s);
+3. the same with 2 threads (target <= 0.045 s);
+4. an SMNN batch against the CT batch, 1 thread (target: within 1.5x);
+5. a 100-seed sweep of the paper's SMNN scenario (two-link arm, Case 2,
+   h = 0.1 ms, 10 s) on this machine's cores, local executor (target <= 20 s),
+   next to 100 times the single-run loop of one of its runs.
+
+The machine is shared and has 2 cores: figures are noisy. Asserts nothing.
+
+    .venv/bin/python benchmarks/bench_batch.py [--horizon 10] [--batch 256] [--seeds 100]
+        [--omp-wait passive|active|default]
+
+libgomp reads OMP_WAIT_POLICY when Pinocchio is imported, so ``--omp-wait``
+(default ``passive``) is applied before any import of Pinocchio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+
+def parse() -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--horizon", type=float, default=10.0, help="UR5 run length [s]")
+    p.add_argument("--batch", type=int, default=256, help="batch size")
+    p.add_argument("--seeds", type=int, default=100, help="seeds of the paper SMNN sweep")
+    p.add_argument("--sweep-horizon", type=float, default=10.0, help="paper SMNN sweep run length [s]")
+    p.add_argument("--omp-wait", choices=["passive", "active", "default"], default="passive")
+    return p.parse_args()
+
+
+def main() -> None:
+    args = parse()
+    if args.omp_wait != "default":
+        os.environ["OMP_WAIT_POLICY"] = args.omp_wait.upper()
+    if "pinocchio" in sys.modules:
+        raise RuntimeError("pinocchio was imported before OMP_WAIT_POLICY was set")
+
+    from smnn_pin.batch import RobotCache, default_threads, simulate_batch
+    from smnn_pin.scenario import Scenario
+    from smnn_pin.simulate import simulate
+    from smnn_pin.sweep import Sweep, run_sweep
+
+    cache = RobotCache()
+    ct = Scenario(robot="ur5", controller="ct", horizon=args.horizon, substep=1e-3)
+    smnn = ct.with_(controller="smnn")
+    cache.robot(ct)
+
+    def single(sc: Scenario, repeat: int = 3) -> float:
+        best = float("inf")
+        for _ in range(repeat):
+            built = cache.build(sc)
+            start = time.perf_counter()
+            simulate(
+                built.plant,
+                built.controller,
+                built.reference,
+                horizon=sc.horizon,
+                ts=sc.ts,
+                substep=sc.substep,
+            )
+            best = min(best, time.perf_counter() - start)
+        return best
+
+    def batch(sc: Scenario, threads: int) -> float:
+        builts = [cache.build(sc.with_(seed=i)) for i in range(args.batch)]
+        start = time.perf_counter()
+        simulate_batch(builts, threads=threads, robots=cache)
+        return (time.perf_counter() - start) / args.batch
+
+    print(f"cores {default_threads()}, OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY', '(unset)')}")
+    print(f"UR5, {args.horizon:g} s, Ts = 1 ms, h = 1 ms, batch of {args.batch}")
+    t_single = single(ct)
+    print(f"  single-run loop, CT          {t_single:8.4f} s/run")
+    rows = []
+    t_ct1 = batch(ct, 1)
+    rows.append(("batch CT, 1 thread", t_ct1, 0.08 * args.horizon / 10))
+    t_ct2 = batch(ct, 2)
+    rows.append(("batch CT, 2 threads", t_ct2, 0.045 * args.horizon / 10))
+    t_sm1 = batch(smnn, 1)
+    rows.append(("batch SMNN, 1 thread", t_sm1, None))
+    for label, t, target in rows:
+        goal = f"target <= {target:.3g} s/run" if target else ""
+        print(f"  {label:28s} {t:8.4f} s/run   {t_single / t:5.2f}x faster than the loop   {goal}")
+    print(f"  SMNN batch / CT batch        {t_sm1 / t_ct1:8.2f}        target <= 1.5")
+    t_sm_single = single(smnn, 1)
+    print(f"  (single-run loop, SMNN       {t_sm_single:8.4f} s/run)")
+
+    paper = Scenario(controller="smnn", case=2, horizon=args.sweep_horizon, substep=1e-4)
+    t_paper = single(paper, 1)
+    sweep = Sweep(paper, {"seed": tuple(range(args.seeds))})
+    start = time.perf_counter()
+    result = run_sweep(sweep, progress=False)
+    t_sweep = time.perf_counter() - start
+    failed = sum(r["diverged"] for r in result.rows)
+    print(
+        f"Paper SMNN, two-link, Case 2, h = 0.1 ms, {args.sweep_horizon:g} s, {args.seeds} seeds "
+        f"({result.executor})"
+    )
+    print(
+        f"  single-run loop              {t_paper:8.3f} s/run   x {args.seeds} = {t_paper * args.seeds:.1f} s"
+    )
+    target = 20.0 * args.sweep_horizon / 10 * args.seeds / 100
+    print(
+        f"  sweep wall time              {t_sweep:8.2f} s       {t_paper * args.seeds / t_sweep:5.2f}x faster"
+        f" than {args.seeds} loops   target <= {target:.3g} s   ({failed} diverged)"
+    )
+
+
+if __name__ == "__main__":
+    main()
