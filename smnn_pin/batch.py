@@ -478,16 +478,16 @@ class _Lockstep:
         self.n, self.n_sub = _check_times(self.horizon, self.ts, self.h)
         self.nominal = builts[0].robot
         key0 = model_key(self.nominal.model)
-        for b in builts:
-            if b.robot.nv != self.nominal.nv or model_key(b.robot.model) != key0:
+        for other in builts:
+            if other.robot.nv != self.nominal.nv or model_key(other.robot.model) != key0:
                 raise ConfigurationError(
-                    f"Batch members must share a robot; {b.robot.name} differs from {self.nominal.name}"
+                    f"Batch members must share a robot; {other.robot.name} differs from {self.nominal.name}"
                 )
         self.B, self.nv, self.nq = len(builts), self.nominal.nv, self.nominal.nq
 
         # references: one trajectory per distinct reference
         ref_index: dict[str, int] = {}
-        trajs = []
+        trajs: list[Any] = []
         self.ref_idx = np.empty(self.B, dtype=int)
         for b, built in enumerate(builts):
             key = _reference_key(built)
@@ -533,6 +533,9 @@ class _Lockstep:
         self.model_keys = [model_key(p.robot.model) for p in self.plants]
 
         self.groups = _controller_groups(builts, self.nominal)
+        self.active = np.arange(self.B)
+        self.q = np.empty((self.B, self.nq))
+        self.v = np.empty((self.B, self.nv))
         self.log_members: dict[str, set[int]] = {}
         for g in self.groups:
             for log in g.log_shapes:
@@ -567,7 +570,7 @@ class _Lockstep:
         by_key: dict[bytes, list[int]] = {}
         for i, b in enumerate(act):
             by_key.setdefault(self.model_keys[b], []).append(i)
-        self.plant_groups = []
+        self.plant_groups: list[tuple[Any, Any]] = []
         for key, pos in by_key.items():
             b0 = act[pos[0]]
             pool = self.pools.pool(key, self.plants[b0].robot.model)
@@ -609,7 +612,7 @@ class _Lockstep:
         out = np.empty(v.shape)
         if len(self.plant_groups) == 1:
             pool = self.plant_groups[0][0]
-            pin.abaInParallel(self._threads(out.shape[0]), pool, q.T, v.T, tau.T, out.T)
+            pin.abaInParallel(self._threads(len(out)), pool, q.T, v.T, tau.T, out.T)
             return out
         for pool, pos in self.plant_groups:
             part = np.empty((len(pos), self.nv))

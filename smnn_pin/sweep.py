@@ -942,7 +942,7 @@ def sweep_from_args(args: argparse.Namespace) -> Sweep:
     for axis in ("case", "reference", "ts"):  # a single value is part of the base, not an axis
         if len(axes.get(axis, ())) == 1:
             del axes[axis]
-    return Sweep(scenario_from_args(base_args), axes)
+    return Sweep(scenario_from_args(base_args), {k: tuple(v) for k, v in axes.items()})
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
