@@ -43,6 +43,7 @@ import csv
 import itertools
 import json
 import math
+import os
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
@@ -499,14 +500,23 @@ class LocalExecutor:
 
         results: dict[int, list[dict[str, Any]]] = {}
         ctx = multiprocessing.get_context("spawn")  # no fork of a process with OpenMP threads
-        with ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)), mp_context=ctx) as pool:
-            pending = {pool.submit(run_task, task): i for i, task in enumerate(tasks)}
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    i = pending.pop(fut)
-                    results[i] = fut.result()
-                    progress(len(tasks[i].runs))
+        # libgomp reads OMP_WAIT_POLICY when a worker imports Pinocchio: with threaded batches,
+        # passive waiting keeps idle OpenMP threads from spinning against the other workers.
+        saved = os.environ.get("OMP_WAIT_POLICY")
+        if self.threads > 1 and saved is None:
+            os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
+        try:
+            with ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)), mp_context=ctx) as pool:
+                pending = {pool.submit(run_task, task): i for i, task in enumerate(tasks)}
+                while pending:
+                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        i = pending.pop(fut)
+                        results[i] = fut.result()
+                        progress(len(tasks[i].runs))
+        finally:
+            if saved is None:
+                os.environ.pop("OMP_WAIT_POLICY", None)
         return [results[i] for i in range(len(tasks))]
 
 
