@@ -536,18 +536,19 @@ class DaskExecutor:
     Args:
         client: A ``distributed.Client``, or the scheduler's address (``tcp://HOST:PORT``).
         threads: Threads per batch on a worker (default 1: one task per worker thread).
+        timeout: How long to try to reach the scheduler at an address [s].
 
     Raises:
         OptionalDependencyError: dask.distributed is not installed.
         SchedulerError: The scheduler cannot be reached.
     """
 
-    def __init__(self, client: Any, threads: int = 1):
+    def __init__(self, client: Any, threads: int = 1, timeout: float = 20.0):
         distributed = _distributed()
         self._own = isinstance(client, str)
         if self._own:
             try:
-                client = distributed.Client(client, timeout="20s")
+                client = distributed.Client(client, timeout=f"{timeout}s")
             except (OSError, TimeoutError, ValueError) as err:
                 raise SchedulerError(f"Cannot reach the Dask scheduler at {client}: {err}") from err
         self.client = client

@@ -15,6 +15,7 @@ from smnn_pin.metrics import compute_metrics, rms_error
 from smnn_pin.scenario import Scenario, run
 from smnn_pin.sweep import (
     DaskExecutor,
+    SchedulerError,
     Sweep,
     parse_values,
     phase_bounds,
@@ -170,7 +171,7 @@ def test_local_worker_processes_give_the_same_table(local):
     )
 
 
-def test_dask_local_cluster_gives_the_local_table(local):
+def test_dask_local_cluster_gives_the_local_table(local, tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
@@ -181,6 +182,26 @@ def test_dask_local_cluster_gives_the_local_table(local):
             _same_table(on_dask.rows, local.rows)
         by_address = run_sweep(Sweep(BASE, {"seed": (0, 1)}), cluster.scheduler_address, progress=False)
         assert [r["seed"] for r in by_address.rows] == [0, 1]
+        out = tmp_path / "cli"
+        argv = [
+            "sweep",
+            "--seeds",
+            "0:2",
+            "--horizon",
+            "0.2",
+            "--substep",
+            "1e-3",
+            "--no-progress",
+            "--no-plots",
+        ]
+        assert main([*argv, "--scheduler", cluster.scheduler_address, "--out", str(out)]) == 0
+        assert [r["seed"] for r in read_table(out / "runs.csv")] == [0, 1]
+
+
+def test_unreachable_scheduler():
+    pytest.importorskip("distributed")
+    with pytest.raises(SchedulerError, match="Cannot reach the Dask scheduler at tcp://127.0.0.1:9"):
+        DaskExecutor("tcp://127.0.0.1:9", timeout=1.0)
 
 
 def test_plan_cuts_batches_and_keeps_unbatchable_runs_apart():
