@@ -1,0 +1,137 @@
+"""SMNN with inertia-weighted sliding coordinates: the robot zoo's one scaling rule.
+
+Why: the paper's Lyapunov function (Eq. 23) starts with 1/2 S^T S, every joint
+alike, so one scalar bound eps must cover every joint's uncertainty in
+*acceleration* (Us = eps sgn(S) is an acceleration; tau = Mbar U). On a
+real arm the joint inertias span decades (UR10 at home: 11 kg m^2 at the
+shoulder, 1e-3 at the last wrist), a torque uncertainty on a light wrist is
+a huge acceleration, eps grows to thousands of rad/s^2, and every heavy joint
+then chatters with Mbar_jj eps of torque. On the zoo the literal gains lose
+to computed torque on xarm7 and diverge on UR10 in Case 2 (README "Robot zoo").
+
+The rule: weight S by the nominal joint inertia at the home posture,
+
+    D = diag(Mbar_jj(q_home)) / max_k Mbar_kk(q_home)        (0 < D_j <= 1),
+
+and take La = 1/2 S^T D S + the paper's parameter terms (Eq. 23). Redoing the
+paper's derivation (Eqs. 23-26) with it gives the same laws with S weighted:
+
+    Us   = eps D^(-1/2) sgn(S)                  (Eq. 21)
+    eps' = eta5 ||D^(1/2) S||_1                 (Eq. 22)
+    W'   = eta1 (D S) Q^T                       (Eq. 17)
+    V', m', s': Eqs. 18-20 with D S in place of S
+
+and La' = S^T D delta - eps* ||D^(1/2) S||_1 <= 0 whenever
+eps* >= max_j D_j^(1/2) |delta_j| (delta: the NN's approximation error, as in
+Eq. 26). In mass-weighted coordinates z = D^(1/2) S the relay and the eps law
+are the paper's verbatim (eps sgn(z), eta5 ||z||_1). The heaviest joint
+(D_j = 1) runs the literal law; a joint 100 times lighter gets a relay 10 times
+larger and NN learning rates 100 times smaller. The gains (lam, eta1..eta5) and
+the torque map stay the paper's; ``weights=1`` is the literal SMNN bit for bit.
+
+Logged ``S`` is the unweighted S of Eq. 2.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..exceptions import ConfigurationError
+from ..plant import as_joint_vector
+from ..robot import Robot
+from . import REGISTRY
+from .smnn import SMNN
+
+#: Registry names of the weighted SMNN and its NN-only ablation.
+WEIGHTED_SMNN = "smnn:weighted"
+WEIGHTED_NN = "nn:weighted"
+
+
+def inertia_weights(robot: Robot) -> np.ndarray:
+    """The rule's weights D_j = Mbar_jj(q_home) / max_k Mbar_kk(q_home) (nv,), in (0, 1].
+
+    Args:
+        robot: The nominal robot (its home posture and inertia).
+
+    Returns:
+        D (nv,).
+
+    Raises:
+        ConfigurationError: A joint with zero or non-finite inertia at home.
+    """
+    diag = np.diag(robot.mass_matrix(robot.q_home)).copy()
+    if not np.all(np.isfinite(diag)) or np.any(diag <= 0):
+        raise ConfigurationError(
+            f"Robot {robot.name}: joint inertias at q_home must be finite and > 0, got {diag.tolist()}"
+        )
+    return diag / diag.max()
+
+
+class WeightedSMNN(SMNN):
+    """The SMNN law with the sliding variable weighted by D (module docstring).
+
+    Args:
+        robot: Nominal robot.
+        weights: D (nv,) or a scalar, each > 0; default (None): :func:`inertia_weights`.
+        **smnn_options: The options of :class:`~smnn_pin.controllers.smnn.SMNN`
+            (``lam``, ``eta``, ``hidden``, ``seed``, ``torque_map``, ``eps0``, ``s_min``).
+
+    Raises:
+        ConfigurationError: Weights not finite or not positive, or bad SMNN options.
+        ShapeError: Weights of the wrong shape.
+    """
+
+    name = WEIGHTED_SMNN
+
+    def __init__(self, robot: Robot, weights: Any = None, **smnn_options: Any):
+        if weights is None:
+            d = inertia_weights(robot)
+            self.weights_rule = "inertia"
+        else:
+            d = as_joint_vector(weights, robot.nv, "weights")
+            self.weights_rule = "given"
+        if np.any(d <= 0):
+            raise ConfigurationError(f"weights must be > 0, got {d.tolist()}")
+        self.weights = d
+        self._sqrt_w = np.sqrt(d)
+        super().__init__(robot, **smnn_options)
+
+    def sliding_surface(self, e: np.ndarray, de: np.ndarray) -> np.ndarray:
+        """The weighted D S (Eq. 2 times D): what the laws of Eqs. 17-20 see."""
+        return self.weights * super().sliding_surface(e, de)
+
+    def robust_term(self, s_vec: np.ndarray) -> np.ndarray:
+        """Us = eps D^(-1/2) sgn(S) (sgn(D S) = sgn(S)); zero for the NN-only ablation."""
+        return super().robust_term(s_vec) / self._sqrt_w
+
+    def eps_rate(self, s_vec: np.ndarray) -> float:
+        """Eps' = eta5 ||D^(1/2) S||_1 = eta5 ||D^(-1/2) (D S)||_1."""
+        return super().eps_rate(s_vec / self._sqrt_w)
+
+    def write_log(self, k: int, logs: dict[str, np.ndarray]) -> None:
+        """SMNN's signals, with the unweighted S."""
+        super().write_log(k, logs)
+        logs["S"][k] = self._last_s / self.weights
+
+    def config(self) -> dict[str, Any]:
+        """SMNN's configuration plus the weights and where they came from."""
+        return {
+            **super().config(),
+            "weights": self.weights.tolist(),
+            "weights_rule": (
+                "D_j = Mbar_jj(q_home) / max_k Mbar_kk(q_home)" if self.weights_rule == "inertia" else "given"
+            ),
+        }
+
+
+class WeightedNN(WeightedSMNN):
+    """The NN alone (Us = 0) with the weighted learning laws."""
+
+    name = WEIGHTED_NN
+    robust = False
+
+
+REGISTRY.setdefault(WEIGHTED_SMNN, WeightedSMNN)
+REGISTRY.setdefault(WEIGHTED_NN, WeightedNN)
