@@ -307,15 +307,23 @@ class Robot:
 
         Raises:
             UnsupportedModelError: The robot was not built from a URDF.
+            URDFError: A mesh file cannot be found (the message lists the folders searched).
         """
         if self.urdf_path is None:
             raise UnsupportedModelError(f"Robot {self.name} has no URDF to take visuals from")
-        geom = pin.buildGeomFromUrdf(
-            self.full_model,
-            str(self.urdf_path),
-            pin.GeometryType.VISUAL,
-            package_dirs=[str(p) for p in self.package_dirs],
-        )
+        try:
+            geom = pin.buildGeomFromUrdf(
+                self.full_model,
+                str(self.urdf_path),
+                pin.GeometryType.VISUAL,
+                package_dirs=[str(p) for p in self.package_dirs],
+            )
+        except ValueError as err:  # Pinocchio: "Mesh package://... could not be found."
+            raise URDFError(
+                str(self.urdf_path),
+                f"{err} Searched package folders: {[str(p) for p in self.package_dirs]}; "
+                "add the folder that holds the package with package_dirs (CLI: --package-dir)",
+            ) from err
         if self.locked_joints:
             ids = [self.full_model.getJointId(n) for n in self.locked_joints]
             _, geom = pin.buildReducedModel(self.full_model, geom, ids, self.q_lock)
@@ -459,6 +467,7 @@ def load_robot(
         urdf_path = path.resolve()
         check_urdf(urdf_path)
         dirs = [Path(p).resolve() for p in package_dirs] + [urdf_path.parent, urdf_path.parent.parent]
+        dirs += _package_roots(urdf_path)
         name, source = urdf_path.stem, str(urdf_path)
         sidecar = _read_sidecar(urdf_path)
         model = _build_from_urdf(urdf_path, dirs)
@@ -504,6 +513,20 @@ def load_robot(
         q_home=q_home,
         end_effector=end_effector or sidecar.get("end_effector"),
     )
+
+
+def _package_roots(path: Path) -> list[Path]:
+    """Folders holding the packages of the URDF's ``package://NAME/...`` URIs.
+
+    For each NAME, the parent of every ancestor folder of the URDF called NAME
+    (the usual ``NAME/urdf/robot.urdf`` layout).
+    """
+    names = set(re.findall(r"package://([^/\"']+)/", path.read_text(errors="replace")))
+    roots = []
+    for ancestor in path.parents:
+        if ancestor.name in names and ancestor.parent not in roots:
+            roots.append(ancestor.parent)
+    return roots
 
 
 def _build_from_urdf(path: Path, package_dirs: Sequence[Path]) -> pin.Model:
