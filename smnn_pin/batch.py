@@ -19,10 +19,10 @@ operations in the same order would make a batch member a different run. So:
   the kernel ``M @ x`` uses), not ``einsum`` or sums (other rounding);
 * the plant's ABA uses Pinocchio's WORLD convention on both paths
   (:data:`smnn_pin.plant.ABA_CONVENTION`, the one ``abaInParallel`` uses);
-* the nominal Mbar(q) (CRBA) and Vbar q' + Gbar (nonLinearEffects) of the
-  controllers are per-member Pinocchio calls: there is no batched CRBA in
-  Pinocchio's Python API, and ``rneaInParallel`` with zero acceleration
-  differs from nonLinearEffects by rounding.
+* the controllers' nominal Vbar q' + Gbar is ``rneaInParallel`` with zero
+  acceleration (``Robot.nle`` is RNEA, not nonLinearEffects, which rounds
+  differently); their Mbar(q) is one CRBA call per member: Pinocchio's Python
+  API has no batched CRBA.
 
 A member that diverges (same tests and messages as
 :func:`~smnn_pin.simulate.simulate`) is stopped and flagged; the others go on.
@@ -39,7 +39,7 @@ import json
 import os
 import time
 from dataclasses import dataclass
-from typing import Any, Sequence, cast
+from typing import Any, Callable, Sequence, cast
 
 import numpy as np
 import pinocchio as pin
@@ -186,6 +186,9 @@ class _Group:
         self.model = nominal.model
         self.data = nominal.model.createData()
         self.pos: slice | np.ndarray = slice(None)
+        #: Pool of the nominal model for batched RNEA, and threads for a call of n members.
+        self.pool: Any = None
+        self.threads: Callable[[int], int] = lambda n: 1
 
     def keep(self, mask: np.ndarray) -> None:
         """Drop the members where ``mask`` is False (arrays aligned with ``ids``)."""
@@ -198,6 +201,12 @@ class _Group:
         """Mbar(q) per member (G, nv, nv) by CRBA, as ``Robot.mass_matrix`` computes it."""
         crba, model, data = pin.crba, self.model, self.data
         return np.array([crba(model, data, qi) for qi in q])
+
+    def nle(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Vbar q' + Gbar per member (G, nv): ``Robot.nle`` (RNEA, a = 0) by ``pin.rneaInParallel``."""
+        out = np.empty(v.shape)
+        pin.rneaInParallel(self.threads(len(out)), self.pool, q.T, v.T, np.zeros(v.shape).T, out.T)
+        return out
 
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: tuple[np.ndarray, ...]) -> np.ndarray:
         """Torques (G, nv) of the members for states (G, nq), (G, nv) and the reference sample."""
@@ -219,9 +228,7 @@ class _CTGroup(_Group):
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: tuple[np.ndarray, ...]) -> np.ndarray:
         _, qm, dqm, ddqm = ref
         e, de = qm - q, dqm - v
-        nle, model, data = pin.nonLinearEffects, self.model, self.data
-        h = np.array([nle(model, data, qi, vi) for qi, vi in zip(q, v)])
-        return _matvec(self.mass_matrices(q), ddqm + self.kd * de + self.kp * e) + h
+        return _matvec(self.mass_matrices(q), ddqm + self.kd * de + self.kp * e) + self.nle(q, v)
 
 
 class _PDGroup(_Group):
@@ -533,6 +540,9 @@ class _Lockstep:
         self.model_keys = [model_key(p.robot.model) for p in self.plants]
 
         self.groups = _controller_groups(builts, self.nominal)
+        for g in self.groups:
+            g.pool = self.pools.pool(key0, self.nominal.model)
+            g.threads = self._threads
         self.active = np.arange(self.B)
         self.q = np.empty((self.B, self.nq))
         self.v = np.empty((self.B, self.nv))

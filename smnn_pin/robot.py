@@ -229,8 +229,12 @@ class Robot:
         return pin.crba(self.model, self.data, q)
 
     def nle(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """C(q, q') q' + G(q) (nv,), by RNEA with zero acceleration."""
-        return pin.nonLinearEffects(self.model, self.data, q, v)
+        """C(q, q') q' + G(q) (nv,), by RNEA with zero acceleration.
+
+        ``pin.rnea`` rather than ``pin.nonLinearEffects`` (which rounds differently), so
+        that a lockstep batch gets the same bits from ``pin.rneaInParallel``.
+        """
+        return pin.rnea(self.model, self.data, q, v, np.zeros(self.nv))
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """Generalized gravity G(q) (nv,)."""
