@@ -769,6 +769,9 @@ def summary_markdown(summary: Mapping[str, Any]) -> str:
         cells = [str(st["runs"]), str(st["failed"]), *(_cell(st[m]) for m in metrics)]
         lines.append(f"| {ctrl} | " + " | ".join(cells) + " |")
     for axis, entries in summary["by_axis"].items():
+        if axis == "seed":  # one run per seed and controller (or few): the table would be the runs
+            lines += ["", "Per seed: see `summary.json` (`by_axis.seed`) and `runs.csv`."]
+            continue
         lines += ["", f"## Per {axis}", "", f"| {axis} | controller | " + " | ".join(head) + " |"]
         lines.append("|" + "---|" * (len(head) + 2))
         for st in entries:
