@@ -440,7 +440,9 @@ def simulate_batch(
     Args:
         members: Scenarios (or already built scenarios) sharing a robot, horizon,
             Ts and h, each :func:`unbatchable_reason`-free.
-        threads: Threads of Pinocchio's batched ABA (default: the cores of this process).
+        threads: Threads of Pinocchio's batched ABA and RNEA calls (default: the cores of
+            this process; a call uses one thread per :data:`MIN_COLUMNS` members at most).
+            On a busy machine set ``OMP_WAIT_POLICY=PASSIVE`` before Pinocchio is imported.
         record: ``metrics`` (default; what :func:`~smnn_pin.metrics.compute_metrics`
             needs: e, tau, eps) or ``full`` (every array and controller log, as
             :class:`~smnn_pin.simulate.SimulationResult`).
