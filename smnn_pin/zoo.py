@@ -170,8 +170,8 @@ def _robot_facts(name: str, locked: tuple[str, ...], case: int) -> tuple[float, 
     built = build(Scenario(robot=name, case=case, locked_joints=locked))
     friction = built.plant.friction
     h = plant_substep(built.robot, None if friction is None else friction.viscous)
-    events = built.plant.payload_events
-    payload = f"{events[0].payload.mass:.3g} kg at {events[0].payload.frame}" if events else "none"
+    loads = [ev.payload for ev in built.plant.payload_events if ev.payload is not None]
+    payload = f"{loads[0].mass:.3g} kg at {loads[0].frame}" if loads else "none"
     return h, tuple(float(x) for x in built.robot.effort_limit), built.robot.nv, payload
 
 
