@@ -204,4 +204,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Run the package's module, not this __main__ copy, so hooks registered on
+    # smnn_pin.cli.RUN_HOOKS by other modules are the ones cmd_run reads.
+    from smnn_pin.cli import main as package_main
+
+    sys.exit(package_main())

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from .metrics import compute_metrics
-from .simulate import SimulationResult
+from .simulate import ARRAY_FIELDS, SimulationResult
 
 
 def _clean(obj: Any) -> Any:
@@ -78,8 +78,9 @@ def load_trajectory(path: Path) -> SimulationResult:
     events = [tuple(e) for e in json.loads(str(arrays.pop("events")))]
     meta = json.loads(str(arrays.pop("meta")))
     logs = {k[4:]: arrays.pop(k) for k in list(arrays) if k.startswith("log_")}
+    signals: dict[str, Any] = {k: arrays[k] for k in ARRAY_FIELDS}
     return SimulationResult(
-        **{k: arrays[k] for k in SimulationResult.__dataclass_fields__["arrays"].default},
+        **signals,
         logs=logs,
         events=events,  # type: ignore[arg-type]
         config=config,

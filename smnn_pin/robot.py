@@ -47,8 +47,19 @@ _CONTINUOUS = {
 }
 _SUPPORTED = _REVOLUTE | _PRISMATIC | _CONTINUOUS
 
-# Preferred end-effector frame names, in order.
-_EE_PATTERN = re.compile(r"(tcp|tool|ee|end|flange|hand|gripper|tip)", re.IGNORECASE)
+# End-effector frame names, most preferred first (a frame on the last joint).
+_EE_PATTERNS = tuple(
+    re.compile(p, re.IGNORECASE)
+    for p in (
+        r"tcp",
+        r"tool",
+        r"end_?effector|eef|ee_link|(^|_)ee($|_)",
+        r"flange",
+        r"hand",
+        r"gripper",
+        r"tip",
+    )
+)
 
 
 @dataclass(frozen=True)
@@ -346,8 +357,11 @@ class Robot:
             return requested
         last_joint = self.model.njoints - 1
         on_last = [f.name for f in self.model.frames if f.parentJoint == last_joint]
-        preferred = [n for n in on_last if _EE_PATTERN.search(n)]
-        return (preferred or on_last)[-1]
+        for pattern in _EE_PATTERNS:
+            matches = [n for n in on_last if pattern.search(n)]
+            if matches:
+                return matches[-1]
+        return on_last[-1]
 
 
 def _check_model(model: pin.Model, name: str) -> None:

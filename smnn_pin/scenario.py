@@ -137,11 +137,17 @@ class Built:
     rules: dict[str, Any]
 
 
+#: Gripper joints of example-robot-data arms, locked by default (as in the zoo).
+_GRIPPERS: dict[str, tuple[str, ...]] = {
+    "panda": ("panda_finger_joint1", "panda_finger_joint2"),
+    "z1": ("jointGripper",),
+    "so101": ("gripper",),
+}
+
+
 def default_locked_joints(robot: str) -> tuple[str, ...]:
     """Joints we lock by default (grippers), so a named arm is just its arm."""
-    if robot.startswith("panda"):
-        return ("panda_finger_joint1", "panda_finger_joint2")
-    return ()
+    return _GRIPPERS.get(robot, ())
 
 
 def gravity_scale(robot: Robot, reference: Reference, n_points: int = 41) -> np.ndarray:

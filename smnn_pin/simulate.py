@@ -35,6 +35,10 @@ class Sensor(Protocol):
         """Plain-data description, for result files."""
 
 
+#: The per-sample arrays of a :class:`SimulationResult`, in file order.
+ARRAY_FIELDS: tuple[str, ...] = ("t", "q", "v", "qd", "qm", "dqm", "ddqm", "e", "tau", "tau_cmd")
+
+
 @dataclass(frozen=True)
 class SimulationResult:
     """Everything a run produced; arrays are read-only copies.
@@ -71,9 +75,7 @@ class SimulationResult:
     diverged: bool = False
     divergence: str | None = None
     wall_time_s: float = 0.0
-    arrays: tuple[str, ...] = field(
-        default=("t", "q", "v", "qd", "qm", "dqm", "ddqm", "e", "tau", "tau_cmd"), repr=False
-    )
+    arrays: tuple[str, ...] = field(default=ARRAY_FIELDS, repr=False)
 
     def __post_init__(self) -> None:
         for name in self.arrays:

@@ -38,6 +38,9 @@ def make_controller(name: str, robot: Robot, **options: Any) -> Controller:
         raise ConfigurationError(f'Bad options for controller "{name}": {err}') from err
 
 
+# Registers smnn:weighted and nn:weighted (the zoo's inertia-weighted rule).
+from . import weighted as _weighted  # noqa: E402,F401
+
 __all__ = [
     "REGISTRY",
     "SMNN",
