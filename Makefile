@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= out/paper
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench clean chromium
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -19,8 +19,15 @@ $(STAMP): pyproject.toml | $(BIN)/python
 demo: $(STAMP)
 	$(BIN)/smnn-pin paper --out $(OUT)
 
-test: $(STAMP)
+# The animation tests drive Debian's headless Chromium (never `playwright install`).
+chromium:
+	@command -v chromium >/dev/null || (apt-get update -qq && apt-get install -y -qq chromium)
+
+lint: $(STAMP)
 	$(BIN)/ruff check smnn_pin tests experiments benchmarks
+	$(BIN)/mypy smnn_pin
+
+test: $(STAMP) chromium lint
 	$(BIN)/python -m pytest -q -n 2 --durations=15
 
 bench: $(STAMP)
