@@ -52,7 +52,7 @@ from .exceptions import ConfigurationError
 from .metrics import compute_metrics
 from .robot import Robot, load_robot
 from .scenario import Built, Scenario, build, default_locked_joints
-from .simulate import SimulationResult
+from .simulate import SimulationResult, check_times
 
 #: Controllers with a vectorised implementation (exact classes).
 BATCH_CONTROLLERS: tuple[type, ...] = (ComputedTorque, PDGravity, SMNN, NNOnly)
@@ -279,17 +279,7 @@ class _SMNNGroup(_Group):
         self.pending: tuple[np.ndarray, ...] | None = None
         self.last_s = np.zeros((len(ctrls), first.nv))
         self.last_y = np.zeros((len(ctrls), first.nv))
-        n = first.nv
-        self.log_shapes = {
-            "S": (n,),
-            "eps": (),
-            "nn": (n,),
-            "norm_W": (),
-            "norm_V": (),
-            "norm_m": (),
-            "norm_s": (),
-            "s_clamped": (),
-        }
+        self.log_shapes = first.log_shapes()
 
     def keep(self, mask: np.ndarray) -> None:
         super().keep(mask)
@@ -407,19 +397,6 @@ class _Pools:
 
 
 # --------------------------------------------------------------------- batch
-def _check_times(horizon: float, ts: float, substep: float) -> tuple[int, int]:
-    for name, val in (("horizon", horizon), ("ts", ts), ("substep", substep)):
-        if not (np.isfinite(val) and val > 0):
-            raise ConfigurationError(f"{name} must be > 0 [s], got {val}")
-    n_sub = int(round(ts / substep))
-    if n_sub < 1 or abs(n_sub * substep - ts) > 1e-9 * ts:
-        raise ConfigurationError(f"ts = {ts} s must be an integer multiple of substep = {substep} s")
-    n = int(round(horizon / ts))
-    if abs(n * ts - horizon) > 1e-9 * horizon:
-        raise ConfigurationError(f"horizon = {horizon} s must be an integer multiple of ts = {ts} s")
-    return n, n_sub
-
-
 def _reference_key(built: Built) -> str:
     ref = built.reference
     if ref.command.kind == "callable":
@@ -484,7 +461,7 @@ class _Lockstep:
         if len(times) > 1:
             raise ConfigurationError(f"Batch members must share horizon, ts and substep; got {sorted(times)}")
         self.horizon, self.ts, self.h = float(sc0.horizon), float(sc0.ts), float(sc0.substep)
-        self.n, self.n_sub = _check_times(self.horizon, self.ts, self.h)
+        self.n, self.n_sub = check_times(self.horizon, self.ts, self.h)
         self.nominal = builts[0].robot
         key0 = model_key(self.nominal.model)
         for other in builts:

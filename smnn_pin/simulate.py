@@ -104,6 +104,24 @@ def _versions() -> dict[str, str]:
     }
 
 
+def check_times(horizon: float, ts: float, substep: float) -> tuple[int, int]:
+    """Check the time grid; return (N samples after t = 0, RK4 substeps per sample).
+
+    Raises:
+        ConfigurationError: A time not > 0, Ts not a multiple of h, or the horizon not of Ts.
+    """
+    for name, val in (("horizon", horizon), ("ts", ts), ("substep", substep)):
+        if not (np.isfinite(val) and val > 0):
+            raise ConfigurationError(f"{name} must be > 0 [s], got {val}")
+    n_sub = int(round(ts / substep))
+    if n_sub < 1 or abs(n_sub * substep - ts) > 1e-9 * ts:
+        raise ConfigurationError(f"ts = {ts} s must be an integer multiple of substep = {substep} s")
+    n = int(round(horizon / ts))
+    if abs(n * ts - horizon) > 1e-9 * horizon:
+        raise ConfigurationError(f"horizon = {horizon} s must be an integer multiple of ts = {ts} s")
+    return n, n_sub
+
+
 def simulate(
     plant: Plant,
     controller: Controller,
@@ -145,15 +163,7 @@ def simulate(
     nv, nq = robot.nv, robot.nq
     if controller.nv != nv:
         raise ConfigurationError(f"Controller has {controller.nv} joints, plant has {nv}")
-    for name, val in (("horizon", horizon), ("ts", ts), ("substep", substep)):
-        if not (np.isfinite(val) and val > 0):
-            raise ConfigurationError(f"{name} must be > 0 [s], got {val}")
-    n_sub = int(round(ts / substep))
-    if n_sub < 1 or abs(n_sub * substep - ts) > 1e-9 * ts:
-        raise ConfigurationError(f"ts = {ts} s must be an integer multiple of substep = {substep} s")
-    n = int(round(horizon / ts))
-    if abs(n * ts - horizon) > 1e-9 * horizon:
-        raise ConfigurationError(f"horizon = {horizon} s must be an integer multiple of ts = {ts} s")
+    n, n_sub = check_times(horizon, ts, substep)
 
     ref = reference.trajectory(horizon, ts, substep) if isinstance(reference, Reference) else reference
     if ref.qm.shape != (n + 1, nv):
