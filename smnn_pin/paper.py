@@ -496,6 +496,9 @@ def run_paper(
     progress: bool = True,
     animation: bool = True,
     fps: float = 30.0,
+    practical: bool = True,
+    practical_seeds: Sequence[int] = (0,),
+    practical_conditions: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """Run the paper's studies, write their figures, runs and the comparison table.
 
@@ -509,6 +512,11 @@ def run_paper(
         progress: Show a progress bar.
         animation: Export the HTML animation of :data:`ANIMATION_STUDY` (if it ran).
         fps: Frames per second of the animation.
+        practical: Also run the practical-SMNN comparison (CT, literal and practical
+            SMNN at 250 N m under hardware-like conditions; :mod:`smnn_pin.practical_study`)
+            and add its table to ``results.md`` (files under ``DIR/practical/``).
+        practical_seeds: Seeds of that comparison (the README's table: 0, 1, 2).
+        practical_conditions: Its conditions (default: the README table's four).
 
     Returns:
         The report written to ``DIR/results.json``.
@@ -593,11 +601,65 @@ def run_paper(
             if path is None:
                 report["animation_note"] = "smnn_pin.viz.export_html is not available: no animation written"
         report["animation"] = ANIMATION_FILE if path is not None else None
+    report["practical"] = (
+        _run_practical(out, horizon, practical_seeds, practical_conditions, workers) if practical else None
+    )
     report["wall_time_s"] = time.perf_counter() - start
     report["workers"] = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
     write_json(out / "results.json", report)
-    (out / "results.md").write_text(results_markdown(report))
+    (out / "results.md").write_text(full_markdown(report))
     return report
+
+
+def full_markdown(report: dict[str, Any]) -> str:
+    """``results.md``: the paper's table, then the practical-SMNN table when it ran."""
+    text = results_markdown(report)
+    if report.get("practical"):
+        text += "\n" + _practical_markdown(report["practical"])
+    return text
+
+
+def _run_practical(
+    out: Path, horizon: float, seeds: Sequence[int], conditions: Sequence[str] | None, workers: int | None
+) -> dict[str, Any]:
+    """The practical-SMNN section: its table, records and (for a full horizon) its figure."""
+    from . import practical_study as ps
+
+    pdir = out / "practical"
+    pdir.mkdir(parents=True, exist_ok=True)
+    conds = tuple(conditions or ps.TABLE_CONDITIONS)
+    table, rows, records = ps.practical_table(
+        conditions=conds,
+        seeds=tuple(seeds),
+        workers=max(1, workers or os.cpu_count() or 1),
+        horizon=horizon,
+    )
+    (pdir / "table.md").write_text(table + "\n")
+    figure = None
+    if horizon >= 7.1:  # the figure zooms on the torque over [7, 7.1] s
+        figure = os.path.relpath(ps.practical_figure(pdir / "practical_smnn.png"), out)
+    return {
+        "conditions": list(conds),
+        "seeds": list(seeds),
+        "table": table,
+        "rows": rows,
+        "records": records,
+        "figure": figure,
+    }
+
+
+def _practical_markdown(section: dict[str, Any]) -> str:
+    seeds = ", ".join(str(s) for s in section["seeds"])
+    lines = [
+        "## Practical SMNN at 250 N m: CT, literal SMNN, practical SMNN",
+        "",
+        f"Worst run over Cases 1-2, sinusoid and triangle, seeds {seeds}; joint 1 / joint 2.",
+        "",
+        section["table"],
+    ]
+    if section["figure"]:
+        lines += ["", f"![practical SMNN]({section['figure']})"]
+    return "\n".join(lines) + "\n"
 
 
 def docs_figures(report: dict[str, Any], out: Path | str, docs: Path | str, colors: int = 128) -> list[Path]:
@@ -656,6 +718,9 @@ def add_arguments(p: argparse.ArgumentParser, out: str = "out/paper") -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-animation", action="store_true", help="skip the HTML animation")
     p.add_argument(
+        "--no-practical", action="store_true", help="skip the practical-SMNN comparison (64 runs)"
+    )
+    p.add_argument(
         "--docs", default=None, help="also write compact copies of the figures here (e.g. docs/paper)"
     )
 
@@ -671,8 +736,9 @@ def cmd_paper(args: argparse.Namespace, references: Sequence[str] | None = None)
         references=references,
         progress=not args.no_progress,
         animation=not args.no_animation,
+        practical=not args.no_practical,
     )
-    print(results_markdown(report))
+    print(full_markdown(report))
     n_fig = sum(1 for st in report["studies"] if (out / st["figure_png"]).exists())
     print(
         f"wrote {n_fig} study figures and diagnostics under {out}/<study>/, {out / 'results.md'}, "

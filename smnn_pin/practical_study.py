@@ -266,6 +266,7 @@ def practical_table(
     seeds: Sequence[int] = (0, 1, 2),
     substep: float = 1e-4,
     workers: int = 2,
+    horizon: float = 10.0,
 ) -> tuple[str, list[dict[str, Any]], list[dict[str, Any]]]:
     """Run the study and make its table (the README's "Practical SMNN" table).
 
@@ -280,11 +281,12 @@ def practical_table(
         seeds: Seeds of the NN and of the noise.
         substep: RK4 step h [s] (the paper's scenario: 1e-4).
         workers: Processes.
+        horizon: Final time of every run [s].
 
     Returns:
         (markdown table, summary rows, per-run records).
     """
-    records = run_records(jobs(controllers, conditions, cases, references, seeds, substep), workers)
+    records = run_records(jobs(controllers, conditions, cases, references, seeds, substep, horizon), workers)
     rows = summarize(records)
     return format_table(rows), rows, records
 

@@ -33,7 +33,7 @@ def demo(tmp_path_factory):
     try:
         code = main(
             ["paper", "--out", str(out), "--horizon", str(HORIZON), "--seeds", str(SEEDS), "--workers", "2"]
-            + ["--no-progress"]
+            + ["--no-progress", "--no-practical"]  # the practical section has its own test below
         )
     finally:
         mp.undo()
@@ -309,7 +309,7 @@ def test_experiment_script_runs_in_process(tmp_path):
     out = tmp_path / "tri"
     proc = subprocess.run(
         [sys.executable, str(REPO / "experiments" / "paper_triangle.py"), "--out", str(out)]
-        + ["--horizon", "0.2", "--workers", "1", "--no-progress"],
+        + ["--horizon", "0.2", "--workers", "1", "--no-progress", "--no-practical"],
         capture_output=True,
         text=True,
         timeout=120,
@@ -333,7 +333,7 @@ def test_a_failing_animation_does_not_lose_the_table(tmp_path, monkeypatch):
 
     monkeypatch.setattr(paper, "find_html_exporter", lambda: broken)
     report = paper.run_paper(
-        tmp_path, horizon=0.1, studies=[paper.ANIMATION_STUDY], workers=1, progress=False
+        tmp_path, horizon=0.1, studies=[paper.ANIMATION_STUDY], workers=1, progress=False, practical=False
     )
     assert report["animation"] is None
     assert report["animation_note"].startswith(
@@ -341,3 +341,30 @@ def test_a_failing_animation_does_not_lose_the_table(tmp_path, monkeypatch):
     )
     assert (tmp_path / "results.md").is_file() and (tmp_path / "results.json").is_file()
     assert not (tmp_path / paper.ANIMATION_FILE).exists()
+
+
+def test_practical_section_is_in_the_results(tmp_path):
+    """The practical-SMNN comparison runs with the paper and its table lands in results.md/json."""
+    from smnn_pin import practical_study as ps
+
+    report = paper.run_paper(
+        tmp_path,
+        horizon=1.0,
+        studies=["fig4_ct_sinusoid_case1"],
+        workers=2,
+        progress=False,
+        animation=False,
+        practical_conditions=("exact",),
+    )
+    section = report["practical"]
+    assert section["conditions"] == ["exact"] and section["seeds"] == [0]
+    assert len(section["records"]) == len(ps.TABLE_CONTROLLERS) * 2 * 2  # controllers x cases x refs
+    assert section["figure"] is None  # the figure needs the zoom window at 7 s
+    md = (tmp_path / "results.md").read_text()
+    assert "## Practical SMNN at 250 N m" in md
+    assert section["table"] in md
+    assert (tmp_path / "practical" / "table.md").read_text().strip() == section["table"].strip()
+    # The table is the worst run of the records it was made from.
+    assert ps.format_table(ps.summarize(section["records"])) == section["table"]
+    stored = json.loads((tmp_path / "results.json").read_text())["practical"]
+    assert stored["table"] == section["table"]
