@@ -28,7 +28,7 @@ lint: $(STAMP)
 	$(BIN)/mypy smnn_pin
 
 test: $(STAMP) chromium lint
-	$(BIN)/python -m pytest -q -n 2 --durations=15
+	$(BIN)/python -m pytest -q -n 2 --dist loadscope --durations=15
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py

@@ -751,8 +751,10 @@ def cmd_paper(args: argparse.Namespace, references: Sequence[str] | None = None)
     if args.docs:
         paths = docs_figures(report, out, args.docs)
         print(f"wrote {len(paths)} compact figures to {args.docs}")
-    print(
-        f"{len(report['studies'])} studies, {sum(len(s['runs']) for s in report['studies'])} runs on "
-        f"{report['workers']} worker{'s' if report['workers'] != 1 else ''} in {report['wall_time_s']:.1f} s"
-    )
+    practical = report.get("practical")
+    extra = f" + {len(practical['records'])} practical-SMNN runs" if practical else ""
+    n_runs = sum(len(s["runs"]) for s in report["studies"])
+    workers = f"{report['workers']} worker{'s' if report['workers'] != 1 else ''}"
+    wall = report["wall_time_s"]
+    print(f"{len(report['studies'])} studies, {n_runs} runs{extra} on {workers} in {wall:.1f} s")
     return 0

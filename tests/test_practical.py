@@ -10,11 +10,7 @@ use the seed, so its runs without noise are made once per (case, reference).
 
 from __future__ import annotations
 
-import fcntl
 import hashlib
-import pickle
-import tempfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -213,19 +209,9 @@ def _compute() -> dict[tuple[str, str, int, str, int], dict]:
 
 
 @pytest.fixture(scope="module")
-def targets(request):
-    """Every run's numbers, computed once per test session (shared between xdist workers)."""
-    workerinput = getattr(request.config, "workerinput", None)
-    if workerinput is None:
-        return _compute()
-    path = Path(tempfile.gettempdir()) / f"smnn_pin_practical_{workerinput['testrunuid']}.pkl"
-    with open(path.with_suffix(".lock"), "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if path.exists():
-            return pickle.loads(path.read_bytes())
-        data = _compute()
-        path.write_bytes(pickle.dumps(data))
-        return data
+def targets():
+    """Every run's numbers, computed once (``make test`` keeps a module on one xdist worker)."""
+    return _compute()
 
 
 def _practical(targets):

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import json
-import os
-import time
 from pathlib import Path
 
 import numpy as np
@@ -55,30 +52,11 @@ def _run_test_zoo(out: Path) -> dict:
 def zoo(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     """Cases 1 and 2, 4 s, CT / paper SMNN / rule SMNN on the three arms, two workers.
 
-    Under pytest-xdist (``make test`` runs ``-n 2``) the first worker to get here runs the
-    zoo into the session's shared temporary folder and the others wait for it.
+    Computed once: ``make test`` runs pytest-xdist with ``--dist loadscope``, which keeps
+    a module's tests on one worker.
     """
-    if not os.environ.get("PYTEST_XDIST_WORKER"):
-        out = tmp_path_factory.mktemp("zoo")
-        return out, _run_test_zoo(out)
-    root = tmp_path_factory.getbasetemp().parent  # shared by this session's workers
-    out, done, failed = root / "zoo", root / "zoo.done", root / "zoo.failed"
-    try:
-        os.close(os.open(root / "zoo.lock", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
-    except FileExistsError:  # another worker runs it
-        deadline = time.monotonic() + 600.0
-        while not done.is_file():
-            if failed.is_file() or time.monotonic() > deadline:
-                pytest.fail("the zoo fixture failed in another xdist worker")
-            time.sleep(0.5)
-        return out, json.loads((out / "zoo.json").read_text())
-    try:
-        summary = _run_test_zoo(out)
-    except BaseException:
-        failed.touch()
-        raise
-    done.touch()
-    return out, summary
+    out = tmp_path_factory.mktemp("zoo")
+    return out, _run_test_zoo(out)
 
 
 def _row(summary: dict, robot: str, case: int, controller: str) -> dict:
