@@ -649,11 +649,12 @@ def _run_practical(
 
 
 def _practical_markdown(section: dict[str, Any]) -> str:
-    seeds = ", ".join(str(s) for s in section["seeds"])
+    listed = ", ".join(str(s) for s in section["seeds"])
+    seeds = f"seed {listed}" if len(section["seeds"]) == 1 else f"seeds {listed}"
     lines = [
         "## Practical SMNN at 250 N m: CT, literal SMNN, practical SMNN",
         "",
-        f"Worst run over Cases 1-2, sinusoid and triangle, seeds {seeds}; joint 1 / joint 2.",
+        f"Worst run over Cases 1-2, sinusoid and triangle, {seeds}; joint 1 / joint 2.",
         "",
         section["table"],
     ]
