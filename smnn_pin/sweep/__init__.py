@@ -1,0 +1,96 @@
+"""Sweeps: a base scenario and axes to vary, expanded to runs, run in batches, tabulated.
+
+A :class:`Sweep` is a base :class:`~smnn_pin.scenario.Scenario` plus named
+axes (``seed``, ``payload``, ``friction_scale``, ``controller``, ...; see
+:data:`AXES`); its runs are the Cartesian product of the axes, in axis order.
+:func:`run_sweep` groups the runs into lockstep batches (:mod:`smnn_pin.batch`;
+runs the batch engine does not vectorise are run alone, and the table says so
+in its ``mode`` column), sends them to an executor, and gathers one table with
+a row per run:
+
+* the run's number, its axis values, its controller and seed, ``mode``;
+* per phase i (the intervals between the scenario's payload and disturbance
+  times, whether or not the event changes anything; for the paper [0, 2),
+  [2, 6), [6, 10]): ``rms_e_p{i}`` (RMS over joints of the per-joint RMS error)
+  and ``max_e_p{i}`` (largest |e| over joints), and the per-joint values
+  ``..._j{j}``; the same over the whole run: ``rms_e``, ``max_e``;
+* ``rms_tau``, ``peak_tau``, ``chattering`` (RMS over joints, max over joints,
+  mean over joints of the per-joint values) and per joint;
+* ``eps_end``: the SMNN bound eps at the end of the run (eps(10) for a 10 s
+  horizon; empty for controllers without one);
+* ``diverged``, ``divergence``, ``t_end``, ``wall_time_s`` (a batch member's is
+  its share of the batch's loop time).
+
+Executors: :class:`LocalExecutor` (default; worker processes on this machine,
+no server) and :class:`DaskExecutor` (a ``dask.distributed`` cluster:
+``--scheduler tcp://HOST:PORT`` or a ``Client``). Every row depends only on its
+run, never on which batch, process or machine ran it, so the table is the same
+whichever executor produced it (except ``wall_time_s``). On machines of
+different CPU types the BLAS kernels may round differently, and the chaotic
+SMNN runs then differ (their statistics do not).
+
+Outputs of :func:`write_outputs`: ``runs.csv`` (pandas reads it), ``summary.md``
+and ``summary.json`` (per controller, and per controller and axis value: run
+count, failures, median and 5th/95th percentiles over the runs that did not
+diverge), ``sweep.json`` (the sweep), and plots: ``rms_error_by_controller.png``
+and ``rms_error_vs_<axis>.png`` for each numeric axis (e.g. payload).
+
+Modules, one idea each: :mod:`~smnn_pin.sweep.spec` (axes, :class:`Sweep`,
+runs), :mod:`~smnn_pin.sweep.rows` (a run's row), :mod:`~smnn_pin.sweep.tasks`
+(planning; what workers run), :mod:`~smnn_pin.sweep.execute` (executors,
+:func:`run_sweep`), :mod:`~smnn_pin.sweep.summary`, :mod:`~smnn_pin.sweep.plots`,
+:mod:`~smnn_pin.sweep.outputs` (files) and :mod:`~smnn_pin.sweep.cli`
+(``smnn-pin sweep``). Everything public is importable from here.
+"""
+
+from __future__ import annotations
+
+from .cli import AXIS_FLAGS, add_cli, cmd_sweep, sweep_from_args
+from .execute import (
+    DaskExecutor,
+    LocalExecutor,
+    Progress,
+    SchedulerError,
+    SweepResult,
+    make_executor,
+    run_sweep,
+)
+from .outputs import read_table, write_outputs, write_table
+from .plots import figures
+from .rows import make_row, phase_bounds
+from .spec import AXES, AxisSpec, Run, Sweep, parse_values
+from .summary import SUMMARY_METRICS, summarize, summarize_rows, summary_markdown
+from .tasks import MAX_BATCH, Task, plan, run_task
+
+__all__ = [
+    "AXES",
+    "AXIS_FLAGS",
+    "MAX_BATCH",
+    "SUMMARY_METRICS",
+    "AxisSpec",
+    "DaskExecutor",
+    "LocalExecutor",
+    "Progress",
+    "Run",
+    "SchedulerError",
+    "Sweep",
+    "SweepResult",
+    "Task",
+    "add_cli",
+    "cmd_sweep",
+    "figures",
+    "make_executor",
+    "make_row",
+    "parse_values",
+    "phase_bounds",
+    "plan",
+    "read_table",
+    "run_sweep",
+    "run_task",
+    "summarize",
+    "summarize_rows",
+    "summary_markdown",
+    "sweep_from_args",
+    "write_outputs",
+    "write_table",
+]

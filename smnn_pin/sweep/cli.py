@@ -1,0 +1,112 @@
+"""``smnn-pin sweep``: axis flags to a :class:`~smnn_pin.sweep.spec.Sweep`, run, write.
+
+:func:`add_cli` adds the subcommand (the scenario flags of ``smnn-pin run``
+give the base scenario, :data:`AXIS_FLAGS` the axes, plus executor and output
+options); :func:`sweep_from_args` builds the sweep from the parsed flags and
+:func:`cmd_sweep` runs it, writes the outputs and prints the per-controller
+summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from .execute import run_sweep
+from .outputs import write_outputs
+from .spec import Sweep, parse_values
+from .summary import summarize, summary_markdown
+from .tasks import MAX_BATCH
+
+#: CLI flags of the axes: flag -> axis name.
+AXIS_FLAGS = {
+    "--controller": "controller",
+    "--seeds": "seed",
+    "--payload": "payload",
+    "--payload-fraction": "payload_fraction",
+    "--friction-scale": "friction_scale",
+    "--disturbance-scale": "disturbance_scale",
+    "--case": "case",
+    "--reference": "reference",
+    "--ts": "ts",
+    "--lam-axis": "lam",
+    "--hidden-axis": "hidden",
+}
+
+
+def sweep_from_args(args: argparse.Namespace) -> Sweep:
+    """The sweep described by parsed ``smnn-pin sweep`` flags."""
+    from ..cli import scenario_from_args
+
+    axes: dict[str, list[Any]] = {}
+    for flag, axis in AXIS_FLAGS.items():
+        text = getattr(args, flag.lstrip("-").replace("-", "_"))
+        if text is not None:
+            axes[axis] = parse_values(axis, text)
+    values = axes.get("controller", ["ct"])
+    base_args = argparse.Namespace(**vars(args))
+    base_args.controller = values[0]
+    base_args.case = axes.get("case", [1])[0]
+    base_args.reference = axes.get("reference", ["sinusoid"])[0]
+    base_args.ts = axes.get("ts", [1e-3])[0]
+    for axis in ("case", "reference", "ts"):  # a single value is part of the base, not an axis
+        if len(axes.get(axis, ())) == 1:
+            del axes[axis]
+    return Sweep(scenario_from_args(base_args), {k: tuple(v) for k, v in axes.items()})
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``smnn-pin sweep``: run the sweep, write the table, summary and plots to --out."""
+    sweep = sweep_from_args(args)
+    executor = args.scheduler or "local"
+    result = run_sweep(
+        sweep,
+        executor,
+        workers=args.workers,
+        threads=args.threads,
+        batch_size=args.batch_size,
+        progress=not args.no_progress,
+    )
+    paths = write_outputs(result, Path(args.out), plots=not args.no_plots)
+    failed = sum(r["diverged"] for r in result.rows)
+    print(f"{len(result.rows)} runs ({failed} diverged) in {result.wall_time_s:.1f} s on {result.executor}")
+    per_controller = summary_markdown(summarize(result)).split("## Per controller", 1)[1]
+    print(per_controller.split("\n## ", 1)[0].strip())
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    return 0
+
+
+def add_cli(subparsers: Any) -> None:
+    """Add ``smnn-pin sweep`` to the CLI."""
+    from ..cli import add_scenario_arguments
+
+    p = subparsers.add_parser(
+        "sweep",
+        help="run a base scenario over axes (seeds, payloads, controllers...) in batches; table + summary",
+        conflict_handler="resolve",
+        description="Expand a base scenario over axes, run in lockstep batches (locally or on a Dask "
+        "cluster), write runs.csv, summary.md/json and plots. Comma lists; integer axes take a:b ranges.",
+    )
+    add_scenario_arguments(p)
+    p.add_argument("--controller", default=None, help="axis: controllers, e.g. ct,smnn,smnn:practical")
+    p.add_argument("--seeds", default=None, help="axis: seeds, e.g. 0:100 or 0,1,2")
+    p.add_argument("--payload", default=None, help="axis: payload masses [kg], e.g. 0,0.5,1,2")
+    p.add_argument("--payload-fraction", default=None, help="axis: payload as a fraction of the robot mass")
+    p.add_argument("--friction-scale", default=None, help="axis: factors on the Case 2 friction")
+    p.add_argument("--disturbance-scale", default=None, help="axis: factors on the disturbance")
+    p.add_argument("--case", default=None, help="axis: cases, e.g. 1,2 (default 1)")
+    p.add_argument("--reference", default=None, help="axis: references, e.g. sinusoid,triangle")
+    p.add_argument("--ts", default=None, help="axis: controller periods [s] (default 0.001)")
+    p.add_argument("--lam-axis", default=None, help="axis: lam values [1/s] (scalar per run)")
+    p.add_argument("--hidden-axis", default=None, help="axis: SMNN hidden neuron counts")
+    p.add_argument(
+        "--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT (default: local)"
+    )
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: the cores)")
+    p.add_argument("--threads", type=int, default=None, help="threads per batch (default: 1 per worker)")
+    p.add_argument("--batch-size", type=int, default=MAX_BATCH, help=f"largest batch (default {MAX_BATCH})")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-plots", action="store_true", help="no PNG plots")
+    p.add_argument("--out", default="out/sweep", help="output folder")
+    p.set_defaults(func=cmd_sweep)

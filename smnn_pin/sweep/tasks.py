@@ -1,0 +1,139 @@
+"""Tasks: the units of work an executor runs, and how runs are cut into them.
+
+:func:`plan` groups a sweep's runs into :class:`Task` objects (lockstep batches
+of runs the batch engine vectorises, small groups of the others) and
+:func:`run_task` does one task and returns its table rows. ``run_task`` is the
+function sent to worker processes and Dask workers, which import it by this
+module's path (``smnn_pin.sweep.tasks``); each process keeps one robot cache
+between tasks.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+from ..exceptions import ConfigurationError, SimulationDiverged
+from .rows import make_row, phase_bounds
+from .spec import Run
+
+#: Largest batch (members advanced in lockstep).
+MAX_BATCH = 256
+
+
+@dataclass(frozen=True)
+class Task:
+    """A unit of work for an executor: runs to do as one batch (or one by one).
+
+    Attributes:
+        runs: The runs.
+        batch: Run them in lockstep (members the engine cannot vectorise still run alone).
+        threads: Threads of the batched ABA calls.
+    """
+
+    runs: tuple[Run, ...]
+    batch: bool = True
+    threads: int = 1
+
+
+_ROBOTS: Any = None  # one robot cache per process (worker processes keep theirs between tasks)
+
+
+def _robot_cache() -> Any:
+    global _ROBOTS
+    if _ROBOTS is None:
+        from ..batch import RobotCache
+
+        _ROBOTS = RobotCache()
+    return _ROBOTS
+
+
+def _rows_of(run: Run, result: Any, mode: str) -> dict[str, Any]:
+    from ..metrics import compute_metrics
+
+    metrics = compute_metrics(result, phase_bounds(run.scenario))
+    whole = compute_metrics(result, [0.0, float(run.scenario.horizon)])
+    return make_row(run, metrics, whole, mode)
+
+
+def _single_row(run: Run, robots: Any, built: Any = None) -> dict[str, Any]:
+    """A run done alone (``scenario.run`` with the cached robot)."""
+    from ..scenario import run as run_scenario
+    from ..simulate import simulate
+
+    sc = run.scenario
+    if getattr(sc, "sensor", None) is not None:  # the sensor set-up lives in scenario.run
+        return _rows_of(run, run_scenario(sc), "single")
+    built = built or robots.build(sc)
+    try:
+        result = simulate(
+            built.plant, built.controller, built.reference, horizon=sc.horizon, ts=sc.ts, substep=sc.substep
+        )
+    except SimulationDiverged as err:
+        if err.result is None:
+            raise
+        result = err.result
+    return _rows_of(run, result, "single")
+
+
+def run_task(task: Task) -> list[dict[str, Any]]:
+    """Run a task and return its table rows (what executors call, here or on a worker)."""
+    from ..batch import simulate_batch, unbatchable_reason
+
+    robots = _robot_cache()
+    rows = []
+    members = []
+    for run in task.runs:
+        built = robots.build(run.scenario) if task.batch else None
+        if built is not None and unbatchable_reason(run.scenario, built) is None:
+            members.append((run, built))
+        else:
+            rows.append(_single_row(run, robots, built))
+    if members:
+        results = simulate_batch([b for _, b in members], threads=task.threads, robots=robots)
+        rows.extend(_rows_of(run, res.record, "batch") for (run, _), res in zip(members, results))
+    return sorted(rows, key=lambda r: r["run"])
+
+
+def plan(runs: Sequence[Run], *, slots: int = 1, batch_size: int = MAX_BATCH, threads: int = 1) -> list[Task]:
+    """Cut the runs into tasks: lockstep batches of compatible runs, the rest alone.
+
+    Runs that may share a batch (same robot, horizon, Ts, h, and a controller the
+    batch engine vectorises) are cut into batches of at most ``batch_size``, and
+    into at least ``slots`` batches when there are enough runs, so that every
+    executor slot gets work. The others are grouped by robot into small tasks
+    of single runs.
+
+    Args:
+        runs: The runs.
+        slots: How many tasks the executor runs at once.
+        batch_size: Largest batch.
+        threads: Threads per batch (for its batched ABA calls).
+
+    Returns:
+        The tasks, in run order of their first run.
+    """
+    from ..batch import batch_key, unbatchable_reason
+
+    if batch_size < 1:
+        raise ConfigurationError(f"batch_size must be >= 1, got {batch_size}")
+    groups: dict[tuple[Any, ...], list[Run]] = {}
+    singles: dict[tuple[Any, ...], list[Run]] = {}
+    for run in runs:
+        key = batch_key(run.scenario)
+        if unbatchable_reason(run.scenario) is None:
+            groups.setdefault(key, []).append(run)
+        else:
+            singles.setdefault(key[:3], []).append(run)
+    tasks = []
+    for members in groups.values():
+        n_tasks = max(math.ceil(len(members) / batch_size), min(slots, len(members) // 8 or 1))
+        size = math.ceil(len(members) / n_tasks)
+        for i in range(0, len(members), size):
+            tasks.append(Task(tuple(members[i : i + size]), True, threads))
+    for members in singles.values():
+        size = max(1, min(8, math.ceil(len(members) / (2 * slots))))
+        for i in range(0, len(members), size):
+            tasks.append(Task(tuple(members[i : i + size]), False, threads))
+    return sorted(tasks, key=lambda t: t.runs[0].run)
