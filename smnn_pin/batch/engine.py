@@ -1,36 +1,10 @@
-"""Lockstep batches: B runs of one robot advanced together, each equal to its single run.
+"""The lockstep engine: :func:`simulate_batch` and its loop, which mirrors ``simulate`` step for step.
 
-:func:`simulate_batch` runs B scenarios that share a robot, a horizon, Ts and h
-in lockstep: the state is a pair of (B, nq), (B, nv) arrays, the controller
-maths is numpy over the leading batch axis, and the plant's forward dynamics
-goes through Pinocchio's batched ``abaInParallel`` (a ``pin.ModelPool`` with
-one Data per thread) for every group of members whose true models are equal;
-members whose models differ (different payloads after their payload event)
-are in different groups, one pool and one batched call each.
-
-**Bit for bit.** A member gives *the same numbers* as the same scenario run
-alone by :func:`~smnn_pin.scenario.run`, not merely close ones: the sampled
-sliding-mode controllers are chaotic (a 1e-16 change in one torque grows to
-1e-4 rad within 10 s), so anything short of the same floating-point
-operations in the same order would make a batch member a different run. So:
-
-* every elementwise expression repeats the single run's, in its order;
-* matrix-vector products are stacked ``np.matmul`` (one BLAS gemv per member,
-  the kernel ``M @ x`` uses), not ``einsum`` or sums (other rounding);
-* the plant's ABA uses Pinocchio's WORLD convention on both paths
-  (:data:`smnn_pin.plant.ABA_CONVENTION`, the one ``abaInParallel`` uses);
-* the controllers' nominal Vbar q' + Gbar is ``rneaInParallel`` with zero
-  acceleration (``Robot.nle`` is RNEA, not nonLinearEffects, which rounds
-  differently); their Mbar(q) is one CRBA call per member: Pinocchio's Python
-  API has no batched CRBA.
-
-A member that diverges (same tests and messages as
-:func:`~smnn_pin.simulate.simulate`) is stopped and flagged; the others go on.
-
-Vectorised controllers: ``ct``, ``pd``, ``smnn``, ``nn`` (exact classes, not
-subclasses). A scenario with another controller, a sensor model or a robot
-with continuous joints is not batchable (:func:`unbatchable_reason`);
-:mod:`smnn_pin.sweep` runs those alone.
+The state of the active members is a pair of (B, nq), (B, nv) arrays; each
+sample the controller groups (:mod:`~smnn_pin.batch.controllers`) give the
+torques, and the plant's RK4 substeps call ``pin.abaInParallel`` once per stage
+for each group of members with equal true models (:mod:`~smnn_pin.batch.pools`).
+Members that diverge are stopped and flagged; the others go on.
 """
 
 from __future__ import annotations
@@ -38,24 +12,19 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import dataclass
-from typing import Any, Callable, Sequence, cast
+from typing import Any, Sequence, cast
 
 import numpy as np
 import pinocchio as pin
 
-from .controllers import REGISTRY
-from .controllers.computed_torque import ComputedTorque
-from .controllers.pd_gravity import PDGravity
-from .controllers.smnn import SMNN, NNOnly
-from .exceptions import ConfigurationError
-from .metrics import compute_metrics
-from .robot import Robot, load_robot
-from .scenario import Built, Scenario, build, default_locked_joints
-from .simulate import SimulationResult, check_times
+from ..exceptions import ConfigurationError
+from ..metrics import compute_metrics
+from ..scenario import Built, Scenario
+from ..simulate import SimulationResult, check_times
+from .controllers import _controller_groups
+from .members import MemberResult, RobotCache, _MetricsView, unbatchable_reason
+from .pools import _Pools, model_key
 
-#: Controllers with a vectorised implementation (exact classes).
-BATCH_CONTROLLERS: tuple[type, ...] = (ComputedTorque, PDGravity, SMNN, NNOnly)
 #: What a batch records: ``metrics`` (e, tau and eps, enough for
 #: :func:`~smnn_pin.metrics.compute_metrics`) or ``full`` (a whole
 #: :class:`~smnn_pin.simulate.SimulationResult` per member).
@@ -73,330 +42,6 @@ def default_threads() -> int:
         return os.cpu_count() or 1
 
 
-def _matvec(m: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Stacked M @ x: (G, a, b) @ (G, b) -> (G, a), one gemv per member (same bits as M[i] @ x[i])."""
-    return np.matmul(m, x[..., None])[..., 0]
-
-
-def robot_key(scenario: Scenario) -> tuple[Any, ...]:
-    """What identifies the robot a scenario loads."""
-    locked = tuple(scenario.locked_joints or default_locked_joints(scenario.robot))
-    return (scenario.robot, locked, tuple(scenario.package_dirs))
-
-
-def batch_key(scenario: Scenario) -> tuple[Any, ...]:
-    """Scenarios with equal keys may share a batch: same robot, horizon, Ts and h."""
-    return (*robot_key(scenario), float(scenario.horizon), float(scenario.ts), float(scenario.substep))
-
-
-class RobotCache:
-    """Loads each robot once and builds scenarios with copies of it.
-
-    Loading a robot from example-robot-data takes about a second (meshes);
-    a sweep of 256 runs must not pay it 256 times.
-    """
-
-    def __init__(self) -> None:
-        self._robots: dict[tuple[Any, ...], Robot] = {}
-
-    def robot(self, scenario: Scenario) -> Robot:
-        """The (shared, do not modify) loaded robot of a scenario."""
-        key = robot_key(scenario)
-        if key not in self._robots:
-            self._robots[key] = load_robot(scenario.robot, locked_joints=key[1], package_dirs=key[2])
-        return self._robots[key]
-
-    def build(self, scenario: Scenario) -> Built:
-        """:func:`~smnn_pin.scenario.build` with the cached robot."""
-        return build(scenario, robot=self.robot(scenario))
-
-
-def unbatchable_reason(scenario: Scenario, built: Built | None = None) -> str | None:
-    """Why a scenario cannot be a batch member, or None if it can.
-
-    Args:
-        scenario: The scenario.
-        built: The scenario built (to check the controller object and the robot); optional.
-    """
-    if getattr(scenario, "sensor", None) is not None:
-        return "sensor model (not vectorised)"
-    factory = REGISTRY.get(scenario.controller)
-    if factory not in BATCH_CONTROLLERS:
-        return f'controller "{scenario.controller}" has no batch implementation'
-    if built is not None:
-        if type(built.controller) not in BATCH_CONTROLLERS:
-            return f'controller "{scenario.controller}" has no batch implementation'
-        if not built.robot.is_euclidean:
-            return "continuous joints (manifold RK4 is not vectorised)"
-    return None
-
-
-@dataclass
-class MemberResult:
-    """What a batch gives back for one member.
-
-    Attributes:
-        scenario: The member's scenario (None when built outside a scenario).
-        metrics: :func:`~smnn_pin.metrics.compute_metrics` of the member's run;
-            ``wall_time_s`` is the batch's loop time divided by its size.
-        record: What the metrics are computed from (t, e, tau, logs, events,
-            config), usable as a :class:`~smnn_pin.simulate.SimulationResult`
-            by the functions of :mod:`smnn_pin.metrics`.
-        result: The whole run when recorded with ``record="full"``, else None.
-    """
-
-    scenario: Scenario | None
-    metrics: dict[str, Any]
-    record: SimulationResult
-    result: SimulationResult | None = None
-
-    @property
-    def diverged(self) -> bool:
-        """True if the member was stopped early."""
-        return bool(self.metrics["diverged"])
-
-
-@dataclass
-class _MetricsView:
-    """The part of a run :func:`~smnn_pin.metrics.compute_metrics` reads."""
-
-    t: np.ndarray
-    e: np.ndarray
-    tau: np.ndarray
-    logs: dict[str, np.ndarray]
-    events: list[tuple[float, str]]
-    config: dict[str, Any]
-    diverged: bool
-    divergence: str | None
-    wall_time_s: float
-
-    @property
-    def nv(self) -> int:
-        return int(self.e.shape[1])
-
-
-# --------------------------------------------------------------- controllers
-class _Group:
-    """Members of one vectorised controller; ``pos`` locates them in the active arrays."""
-
-    log_shapes: dict[str, tuple[int, ...]] = {}
-
-    def __init__(self, ids: np.ndarray, nominal: Robot):
-        self.ids = ids
-        self.model = nominal.model
-        self.data = nominal.model.createData()
-        self.pos: slice | np.ndarray = slice(None)
-        #: Pool of the nominal model for batched RNEA, and threads for a call of n members.
-        self.pool: Any = None
-        self.threads: Callable[[int], int] = lambda n: 1
-
-    def keep(self, mask: np.ndarray) -> None:
-        """Drop the members where ``mask`` is False (arrays aligned with ``ids``)."""
-        self.ids = self.ids[mask]
-        for name, val in list(vars(self).items()):
-            if isinstance(val, np.ndarray) and name != "ids" and val.ndim >= 1 and val.shape[0] == mask.size:
-                setattr(self, name, val[mask])
-
-    def mass_matrices(self, q: np.ndarray) -> np.ndarray:
-        """Mbar(q) per member (G, nv, nv) by CRBA, as ``Robot.mass_matrix`` computes it."""
-        crba, model, data = pin.crba, self.model, self.data
-        return np.array([crba(model, data, qi) for qi in q])
-
-    def nle(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Vbar q' + Gbar per member (G, nv): ``Robot.nle`` (RNEA, a = 0) by ``pin.rneaInParallel``."""
-        out = np.empty(v.shape)
-        pin.rneaInParallel(self.threads(len(out)), self.pool, q.T, v.T, np.zeros(v.shape).T, out.T)
-        return out
-
-    def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: tuple[np.ndarray, ...]) -> np.ndarray:
-        """Torques (G, nv) of the members for states (G, nq), (G, nv) and the reference sample."""
-        raise NotImplementedError
-
-    def write_logs(self, k: int, logs: dict[str, np.ndarray]) -> None:
-        """Write this sample's signals into ``logs[name][k, ids]``."""
-
-
-class _CTGroup(_Group):
-    """Computed torque (Eq. 34), as :class:`~smnn_pin.controllers.ComputedTorque`."""
-
-    def __init__(self, ids: np.ndarray, nominal: Robot, ctrls: Sequence[ComputedTorque]):
-        super().__init__(ids, nominal)
-        lam = np.stack([c.lam for c in ctrls])
-        self.kd = 2.0 * lam
-        self.kp = lam**2
-
-    def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: tuple[np.ndarray, ...]) -> np.ndarray:
-        _, qm, dqm, ddqm = ref
-        e, de = qm - q, dqm - v
-        return _matvec(self.mass_matrices(q), ddqm + self.kd * de + self.kp * e) + self.nle(q, v)
-
-
-class _PDGroup(_Group):
-    """PD plus nominal gravity, as :class:`~smnn_pin.controllers.PDGravity`."""
-
-    def __init__(self, ids: np.ndarray, nominal: Robot, ctrls: Sequence[PDGravity]):
-        super().__init__(ids, nominal)
-        self.kp = np.stack([c.kp for c in ctrls])
-        self.kd = np.stack([c.kd for c in ctrls])
-
-    def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: tuple[np.ndarray, ...]) -> np.ndarray:
-        _, qm, dqm, _ = ref
-        e, de = qm - q, dqm - v
-        grav, model, data = pin.computeGeneralizedGravity, self.model, self.data
-        return self.kp * e + self.kd * de + np.array([grav(model, data, qi) for qi in q])
-
-
-class _SMNNGroup(_Group):
-    """SMNN (Eqs. 2, 8, 10, 17-22) or NN alone, as :class:`~smnn_pin.controllers.SMNN`.
-
-    Same operations in the same order as ``SMNN.compute`` / ``SMNN._advance`` /
-    ``RBFNetwork.evaluate`` / ``adaptation_rates``; the network of member b is
-    ``W[b]`` (n, k), ``V[b]`` (k, n), ``m[b]``, ``s[b]`` (k,).
-    """
-
-    def __init__(self, ids: np.ndarray, nominal: Robot, ctrls: Sequence[SMNN]):
-        super().__init__(ids, nominal)
-        first = ctrls[0]
-        self.robust = first.robust
-        self.nominal_map = first.torque_map == "nominal"
-        for c in ctrls:
-            c.reset()
-        self.W = np.stack([c.net.W for c in ctrls])
-        self.V = np.stack([c.net.V for c in ctrls])
-        self.m = np.stack([c.net.m for c in ctrls])
-        self.s = np.stack([c.net.s for c in ctrls])
-        lam = np.stack([c.lam for c in ctrls])
-        self.kd = 2.0 * lam
-        self.kp = lam**2
-        eta = np.stack([c.eta for c in ctrls])
-        self.eta0, self.eta1 = eta[:, 0, None, None], eta[:, 1, None, None]
-        self.eta2, self.eta3, self.eta4 = eta[:, 2, None], eta[:, 3, None], eta[:, 4]
-        self.s_min = np.array([c.s_min for c in ctrls])
-        self.int_e = np.zeros((len(ctrls), first.nv))
-        self.eps = np.array([c.eps for c in ctrls], dtype=float)
-        self.n_clamped = np.zeros(len(ctrls), dtype=int)
-        self.t_prev: float | None = None
-        self.pending: tuple[np.ndarray, ...] | None = None
-        self.last_s = np.zeros((len(ctrls), first.nv))
-        self.last_y = np.zeros((len(ctrls), first.nv))
-        self.log_shapes = first.log_shapes()
-
-    def keep(self, mask: np.ndarray) -> None:
-        super().keep(mask)
-        if self.pending is not None:
-            self.pending = tuple(x[mask] for x in self.pending)
-
-    def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: tuple[np.ndarray, ...]) -> np.ndarray:
-        _, qm, dqm, _ = ref
-        dt = 0.0 if self.t_prev is None else t - self.t_prev
-        self.t_prev = t
-        e, de = qm - q, dqm - v
-        if dt > 0:
-            self._advance(dt)
-        s_vec = de + self.kd * e + self.kp * self.int_e  # Eq. 2
-        # RBFNetwork.evaluate (Eq. 8)
-        x = _matvec(self.V, e)
-        d = x - self.m
-        inv_s2 = 1.0 / (self.s * self.s)
-        qh = np.exp(-d * d * inv_s2)
-        g = 2.0 * d * inv_s2 * qh
-        y = _matvec(self.W, qh)
-        if self.robust:
-            u = y + self.eps[:, None] * np.sign(s_vec)  # Eq. 10, 21
-        else:
-            u = y + 0.0  # NN alone: U = y + 0 (the single run adds a zero vector)
-        tau = _matvec(self.mass_matrices(q), u) if self.nominal_map else u
-        self.pending = (e, s_vec, qh, g, d)
-        self.last_s, self.last_y = s_vec, y
-        return tau
-
-    def _advance(self, dt: float) -> None:
-        """Explicit Euler step of int e, W, V, m, s, eps (SMNN._advance with adaptation_rates)."""
-        assert self.pending is not None
-        e, s_vec, qh, g, d = self.pending
-        wts = _matvec(self.W.transpose(0, 2, 1), s_vec)  # W^T S (G, k)
-        d_w = self.eta0 * (s_vec[:, :, None] * qh[:, None, :])  # Eq. 17
-        d_v = self.eta1 * (((-g) * wts)[:, :, None] * e[:, None, :])  # Eq. 18
-        d_m = self.eta2 * (g * wts)  # Eq. 19
-        d_s = self.eta3 * ((g * d / self.s) * wts)  # Eq. 20
-        self.W += dt * d_w
-        self.V += dt * d_v
-        self.m += dt * d_m
-        self.s += dt * d_s
-        small = np.abs(self.s) < self.s_min[:, None]
-        self.n_clamped = small.sum(axis=1)
-        if small.any():
-            floor = np.broadcast_to(self.s_min[:, None], self.s.shape)[small]
-            self.s[small] = np.where(self.s[small] < 0, -floor, floor)
-        if self.robust:
-            self.eps = self.eps + dt * (self.eta4 * np.abs(s_vec).sum(axis=1))  # Eq. 22
-        self.int_e += dt * e
-
-    def write_logs(self, k: int, logs: dict[str, np.ndarray]) -> None:
-        ids = self.ids
-        logs["eps"][k, ids] = self.eps
-        if "nn" in logs:  # full records only
-            logs["S"][k, ids] = self.last_s
-            logs["nn"][k, ids] = self.last_y
-            norm = np.linalg.norm
-            for j, b in enumerate(ids):
-                logs["norm_W"][k, b] = norm(self.W[j])
-                logs["norm_V"][k, b] = norm(self.V[j])
-                logs["norm_m"][k, b] = norm(self.m[j])
-                logs["norm_s"][k, b] = norm(self.s[j])
-            logs["s_clamped"][k, ids] = self.n_clamped
-
-
-def _controller_groups(builts: Sequence[Built], nominal: Robot) -> list[_Group]:
-    """Members grouped by controller class (and, for SMNN, hidden size and torque map)."""
-    keys: dict[tuple[Any, ...], list[int]] = {}
-    for b, built in enumerate(builts):
-        ctrl = built.controller
-        key: tuple[Any, ...] = (type(ctrl),)
-        if isinstance(ctrl, SMNN):
-            key += (ctrl.hidden, ctrl.torque_map)
-        keys.setdefault(key, []).append(b)
-    groups: list[_Group] = []
-    for key, members in keys.items():
-        ids = np.array(members)
-        ctrls = [builts[b].controller for b in members]
-        cls = key[0]
-        if cls is ComputedTorque:
-            groups.append(_CTGroup(ids, nominal, cast(Sequence[ComputedTorque], ctrls)))
-        elif cls is PDGravity:
-            groups.append(_PDGroup(ids, nominal, cast(Sequence[PDGravity], ctrls)))
-        else:
-            groups.append(_SMNNGroup(ids, nominal, cast(Sequence[SMNN], ctrls)))
-    return groups
-
-
-# -------------------------------------------------------------------- plants
-def model_key(model: pin.Model) -> bytes:
-    """Bytes that differ when two models of the same robot have different dynamics."""
-    parts = [np.asarray(model.gravity.linear, dtype=float).ravel()]
-    for inertia in model.inertias:
-        parts.append(np.array([inertia.mass]))
-        parts.append(np.asarray(inertia.lever, dtype=float).ravel())
-        parts.append(np.asarray(inertia.inertia, dtype=float).ravel())
-    for placement in model.jointPlacements:
-        parts.append(np.asarray(placement.homogeneous, dtype=float).ravel())
-    return np.concatenate(parts).tobytes()
-
-
-class _Pools:
-    """One ``pin.ModelPool`` per distinct true model."""
-
-    def __init__(self, threads: int):
-        self.threads = threads
-        self._pools: dict[bytes, Any] = {}
-
-    def pool(self, key: bytes, model: pin.Model) -> Any:
-        if key not in self._pools:
-            self._pools[key] = pin.ModelPool(pin.Model(model), self.threads)
-        return self._pools[key]
-
-
-# --------------------------------------------------------------------- batch
 def _reference_key(built: Built) -> str:
     ref = built.reference
     if ref.command.kind == "callable":
@@ -774,7 +419,7 @@ class _Lockstep:
         return MemberResult(built.scenario, compute_metrics(record), record, result)
 
     def _result(self, b: int, view: _MetricsView, cut: slice) -> SimulationResult:
-        from .simulate import _versions
+        from ..simulate import _versions
 
         built = self.builts[b]
         r = self.ref_idx[b]

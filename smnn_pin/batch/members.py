@@ -1,0 +1,122 @@
+"""Batch members: which scenarios may share a batch, the robot cache that builds them, what each gets back.
+
+Scenarios with equal :func:`batch_key` may share a batch if :func:`unbatchable_reason`
+finds nothing against them; :class:`RobotCache` loads each robot once for all of
+them; :class:`MemberResult` is what :func:`~smnn_pin.batch.simulate_batch` gives
+back per member.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..controllers import REGISTRY
+from ..controllers.computed_torque import ComputedTorque
+from ..controllers.pd_gravity import PDGravity
+from ..controllers.smnn import SMNN, NNOnly
+from ..robot import Robot, load_robot
+from ..scenario import Built, Scenario, build, default_locked_joints
+from ..simulate import SimulationResult
+
+#: Controllers with a vectorised implementation (exact classes).
+BATCH_CONTROLLERS: tuple[type, ...] = (ComputedTorque, PDGravity, SMNN, NNOnly)
+
+
+def robot_key(scenario: Scenario) -> tuple[Any, ...]:
+    """What identifies the robot a scenario loads."""
+    locked = tuple(scenario.locked_joints or default_locked_joints(scenario.robot))
+    return (scenario.robot, locked, tuple(scenario.package_dirs))
+
+
+def batch_key(scenario: Scenario) -> tuple[Any, ...]:
+    """Scenarios with equal keys may share a batch: same robot, horizon, Ts and h."""
+    return (*robot_key(scenario), float(scenario.horizon), float(scenario.ts), float(scenario.substep))
+
+
+class RobotCache:
+    """Loads each robot once and builds scenarios with copies of it.
+
+    Loading a robot from example-robot-data takes about a second (meshes);
+    a sweep of 256 runs must not pay it 256 times.
+    """
+
+    def __init__(self) -> None:
+        self._robots: dict[tuple[Any, ...], Robot] = {}
+
+    def robot(self, scenario: Scenario) -> Robot:
+        """The (shared, do not modify) loaded robot of a scenario."""
+        key = robot_key(scenario)
+        if key not in self._robots:
+            self._robots[key] = load_robot(scenario.robot, locked_joints=key[1], package_dirs=key[2])
+        return self._robots[key]
+
+    def build(self, scenario: Scenario) -> Built:
+        """:func:`~smnn_pin.scenario.build` with the cached robot."""
+        return build(scenario, robot=self.robot(scenario))
+
+
+def unbatchable_reason(scenario: Scenario, built: Built | None = None) -> str | None:
+    """Why a scenario cannot be a batch member, or None if it can.
+
+    Args:
+        scenario: The scenario.
+        built: The scenario built (to check the controller object and the robot); optional.
+    """
+    if getattr(scenario, "sensor", None) is not None:
+        return "sensor model (not vectorised)"
+    factory = REGISTRY.get(scenario.controller)
+    if factory not in BATCH_CONTROLLERS:
+        return f'controller "{scenario.controller}" has no batch implementation'
+    if built is not None:
+        if type(built.controller) not in BATCH_CONTROLLERS:
+            return f'controller "{scenario.controller}" has no batch implementation'
+        if not built.robot.is_euclidean:
+            return "continuous joints (manifold RK4 is not vectorised)"
+    return None
+
+
+@dataclass
+class MemberResult:
+    """What a batch gives back for one member.
+
+    Attributes:
+        scenario: The member's scenario (None when built outside a scenario).
+        metrics: :func:`~smnn_pin.metrics.compute_metrics` of the member's run;
+            ``wall_time_s`` is the batch's loop time divided by its size.
+        record: What the metrics are computed from (t, e, tau, logs, events,
+            config), usable as a :class:`~smnn_pin.simulate.SimulationResult`
+            by the functions of :mod:`smnn_pin.metrics`.
+        result: The whole run when recorded with ``record="full"``, else None.
+    """
+
+    scenario: Scenario | None
+    metrics: dict[str, Any]
+    record: SimulationResult
+    result: SimulationResult | None = None
+
+    @property
+    def diverged(self) -> bool:
+        """True if the member was stopped early."""
+        return bool(self.metrics["diverged"])
+
+
+@dataclass
+class _MetricsView:
+    """The part of a run :func:`~smnn_pin.metrics.compute_metrics` reads."""
+
+    t: np.ndarray
+    e: np.ndarray
+    tau: np.ndarray
+    logs: dict[str, np.ndarray]
+    events: list[tuple[float, str]]
+    config: dict[str, Any]
+    diverged: bool
+    divergence: str | None
+    wall_time_s: float
+
+    @property
+    def nv(self) -> int:
+        return int(self.e.shape[1])
