@@ -1,0 +1,115 @@
+"""The paper's runs as jobs: :class:`Job`, :func:`run_job` (one, in a worker), :func:`run_jobs` (the pool).
+
+:func:`run_job` is sent to spawned worker processes, which import it by this
+module's path (``smnn_pin.paper.workers``).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+from ..exceptions import ConfigurationError
+from ..results import save_result
+from ..scenario import Scenario, run
+from .table import run_status, table_metrics
+
+
+@dataclass(frozen=True)
+class Job:
+    """One run: a study's scenario for one seed, where to save it, and whether to draw it."""
+
+    study: str
+    seed: int
+    scenario: Scenario
+    run_dir: str
+    figure_path: str | None = None
+    diagnostics_path: str | None = None
+    title: str | None = None
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """Run one job (in a worker process): simulate, save, draw; return its record.
+
+    Module-level so a spawned worker can unpickle it.
+    """
+    result = run(job.scenario)
+    save_result(result, Path(job.run_dir))
+    if job.figure_path is not None or job.diagnostics_path is not None:
+        from ..plots import save_diagnostics_figure, save_tracking_figure
+
+        if job.figure_path is not None:
+            save_tracking_figure(result, job.figure_path, title=job.title)
+        if job.diagnostics_path is not None:
+            save_diagnostics_figure(result, job.diagnostics_path, title=job.title)
+    record: dict[str, Any] = {
+        "study": job.study,
+        "seed": job.seed,
+        "path": job.run_dir,
+        "diverged": bool(result.diverged),
+        "divergence": result.divergence,
+        "t_end": float(result.t[-1]) if len(result.t) else 0.0,
+        "wall_time_s": float(result.wall_time_s),
+        "nv": result.nv,
+        "metrics": table_metrics(result, job.scenario.horizon),
+    }
+    record["status"] = run_status(record)
+    return record
+
+
+def _init_worker() -> None:
+    """Quiet BLAS threading in workers: the runs are small, the processes are the parallelism."""
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
+def run_jobs(jobs: Sequence[Job], workers: int | None = None, progress: bool = True) -> list[dict[str, Any]]:
+    """Run jobs in spawned worker processes (in this process if ``workers == 1``).
+
+    Args:
+        jobs: The jobs.
+        workers: Number of processes (default: all cores, at most one per job).
+        progress: Show a tqdm progress bar on stderr.
+
+    Returns:
+        The records, in the order of ``jobs``.
+
+    Raises:
+        ConfigurationError: ``workers`` < 1.
+    """
+    from tqdm import tqdm
+
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if workers < 1:
+        raise ConfigurationError(f"workers must be >= 1, got {workers}")
+    workers = max(1, min(workers, len(jobs)))
+    bar = tqdm(total=len(jobs), desc="paper runs", unit="run", disable=not progress, dynamic_ncols=True)
+    records: list[dict[str, Any] | None] = [None] * len(jobs)
+    try:
+        if workers == 1:
+            for i, job in enumerate(jobs):
+                records[i] = run_job(job)
+                bar.update()
+        else:
+            ctx = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker) as pool:
+                futures: dict[Future[dict[str, Any]], int] = {
+                    pool.submit(run_job, job): i for i, job in enumerate(jobs)
+                }
+                try:
+                    for fut in as_completed(futures):
+                        records[futures[fut]] = fut.result()
+                        rec = records[futures[fut]]
+                        bar.set_postfix_str(f"{rec['study']} seed {rec['seed']}: {rec['status']}")  # type: ignore[index]
+                        bar.update()
+                except BaseException:
+                    pool.shutdown(wait=True, cancel_futures=True)
+                    raise
+    finally:
+        bar.close()
+    return [r for r in records if r is not None]

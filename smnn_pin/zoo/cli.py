@@ -1,0 +1,66 @@
+"""``smnn-pin zoo``: its flags (shared with ``experiments/robot_zoo.py``) and the command."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from ..exceptions import ConfigurationError
+from .run import run_zoo
+from .spec import CONTROLLERS, ZOO, zoo_controller, zoo_robot
+from .table import format_summary_table
+
+
+def add_cli(subparsers: Any) -> None:
+    """Add ``smnn-pin zoo``."""
+    p = subparsers.add_parser("zoo", help="the robot zoo: CT, SMNN, NN alone on example-robot-data arms")
+    add_zoo_arguments(p)
+    p.set_defaults(func=cmd_zoo)
+
+
+def add_zoo_arguments(p: argparse.ArgumentParser) -> None:
+    """The zoo's flags (shared by the CLI and ``experiments/robot_zoo.py``)."""
+    p.add_argument("--out", default="out/zoo", help="output folder (default: out/zoo)")
+    p.add_argument(
+        "--robots",
+        default=",".join(r.name for r in ZOO),
+        help="comma-separated robot names (default: the zoo)",
+    )
+    p.add_argument(
+        "--controllers",
+        default=",".join(c.key for c in CONTROLLERS),
+        help="comma-separated controller keys (default: all)",
+    )
+    p.add_argument("--cases", default="1,2", help="comma-separated cases (default: 1,2)")
+    p.add_argument("--horizon", type=float, default=10.0, help="final time [s]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--jobs", type=int, default=2, help="worker processes (default: 2)")
+    p.add_argument("--no-figures", action="store_true", help="no tracking figures")
+    p.add_argument("--no-check", action="store_true", help="skip the plant-step check")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def cmd_zoo(args: argparse.Namespace) -> int:
+    """``smnn-pin zoo``: run the zoo, print the compact table."""
+    try:
+        cases = [int(c) for c in args.cases.split(",") if c.strip()]
+    except ValueError as err:
+        raise ConfigurationError(f"--cases must be comma-separated 1 and/or 2, got {args.cases!r}") from err
+    robots = [zoo_robot(n.strip()) for n in args.robots.split(",") if n.strip()]
+    controllers = [zoo_controller(k.strip()) for k in args.controllers.split(",") if k.strip()]
+    summary = run_zoo(
+        args.out,
+        robots=robots,
+        controllers=controllers,
+        cases=cases,
+        horizon=args.horizon,
+        seed=args.seed,
+        workers=args.jobs,
+        figures=not args.no_figures,
+        check=not args.no_check,
+        progress=not args.quiet,
+    )
+    print(format_summary_table(summary["rows"]))
+    print(f"wrote {Path(args.out) / 'zoo.md'} and {Path(args.out) / 'zoo.json'}")
+    return 0

@@ -1,0 +1,191 @@
+"""The zoo's runs as jobs: :class:`ZooJob`, its scenario, which jobs, :func:`run_job` (one, in a worker).
+
+:func:`run_job` is sent to spawned worker processes, which import it by this
+module's path (``smnn_pin.zoo.jobs``); each process caches its robots.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Iterable
+
+from ..metrics import compute_metrics
+from ..results import save_result
+from ..robot import Robot, load_robot
+from ..scenario import Scenario, build, run
+from .rows import table_row
+from .spec import (
+    CONTROLLERS,
+    FINE_SUBSTEP,
+    ZOO,
+    ZOO_TS,
+    ZooController,
+    ZooRobot,
+    plant_substep,
+    rule_options,
+    zoo_controller,
+)
+
+
+@lru_cache(maxsize=None)
+def _robot_facts(name: str, locked: tuple[str, ...], case: int) -> tuple[float, tuple[float, ...], int, str]:
+    """(plant step, effort limits, nv, payload description) of a robot and case (cached per process)."""
+    built = build(Scenario(robot=name, case=case, locked_joints=locked))
+    friction = built.plant.friction
+    h = plant_substep(built.robot, None if friction is None else friction.viscous)
+    loads = [ev.payload for ev in built.plant.payload_events if ev.payload is not None]
+    payload = f"{loads[0].mass:.3g} kg at {loads[0].frame}" if loads else "none"
+    return h, tuple(float(x) for x in built.robot.effort_limit), built.robot.nv, payload
+
+
+@dataclass(frozen=True)
+class ZooJob:
+    """One run of the zoo (plain data, sent to a worker).
+
+    Attributes:
+        robot: Zoo entry.
+        controller: Controller column.
+        case: 1 or 2.
+        horizon: Final time [s].
+        seed: Seed of the run.
+        kind: ``zoo`` (a table row) or ``check`` (the plant-step check).
+        substep: RK4 step [s]; None: :func:`plant_substep`.
+        exact_model: No payload, no disturbance (the step check's exact-model runs).
+        save: Write ``metrics.json`` and ``trajectory.npz``.
+        figure: Write the robot's tracking figure.
+    """
+
+    robot: ZooRobot
+    controller: ZooController
+    case: int
+    horizon: float
+    seed: int = 0
+    kind: str = "zoo"
+    substep: float | None = None
+    exact_model: bool = False
+    save: bool = True
+    figure: bool = False
+
+    @property
+    def label(self) -> str:
+        """Short description, for the progress bar."""
+        return f"{self.robot.name} case {self.case} {self.controller.key}"
+
+    @property
+    def folder(self) -> str:
+        """Run folder relative to the output folder."""
+        return f"runs/{self.robot.name}/case{self.case}/{self.controller.key}"
+
+
+def job_scenario(job: ZooJob, substep: float) -> Scenario:
+    """The scenario of a job (generic or paper rules by robot; see :mod:`smnn_pin.scenario`)."""
+    options: dict[str, Any] = {}
+    if job.controller.gains == "rule":
+        options = rule_options(_nominal(job.robot.name, job.robot.locked_joints))
+    return Scenario(
+        robot=job.robot.name,
+        controller=job.controller.controller,
+        controller_options=options,
+        case=job.case,
+        horizon=job.horizon,
+        ts=ZOO_TS,
+        substep=substep,
+        seed=job.seed,
+        payload_time=None if job.exact_model else 2.0,
+        disturbance_time=None if job.exact_model else 6.0,
+        locked_joints=job.robot.locked_joints,
+    )
+
+
+@lru_cache(maxsize=None)
+def _nominal(name: str, locked: tuple[str, ...]) -> Robot:
+    return load_robot(name, locked_joints=locked)
+
+
+def run_job(job: ZooJob, out: str | None) -> dict[str, Any]:
+    """Run one job (in a worker process); save its files and figure; return its row.
+
+    Args:
+        job: The job.
+        out: Output folder (None: save nothing).
+
+    Returns:
+        The row: the job's description, the plant step, :func:`table_row`'s numbers
+        and (when saved) the run folder.
+    """
+    locked = job.robot.locked_joints
+    h, effort, nv, payload = _robot_facts(job.robot.name, locked, job.case)
+    substep = job.substep if job.substep is not None else h
+    scenario = job_scenario(job, substep)
+    result = run(scenario)
+    row: dict[str, Any] = {
+        "robot": job.robot.name,
+        "nv": nv,
+        "case": job.case,
+        "controller": job.controller.key,
+        "registry_name": job.controller.controller,
+        "gains": job.controller.gains,
+        "kind": job.kind,
+        "exact_model": job.exact_model,
+        "substep": substep,
+        "seed": job.seed,
+        "payload": "none" if job.exact_model else payload,
+    }
+    if out is not None and job.save:
+        folder = Path(out) / job.folder
+        metrics = save_result(result, folder)
+        row["run"] = job.folder
+    else:
+        metrics = compute_metrics(result)
+    row.update(table_row(metrics, effort))
+    if out is not None and job.figure:
+        row["figure"] = _save_figure(result, job, Path(out))
+    return row
+
+
+def _save_figure(result: Any, job: ZooJob, out: Path) -> str:
+    robot = _nominal(job.robot.name, job.robot.locked_joints)
+    from ..plots import save_tracking_figure
+
+    units = ["m" if kind.replace("JointModel", "").startswith("P") else "rad" for kind in robot.joint_types]
+    rel = f"figures/{job.robot.name}.png"
+    title = f"Robot zoo, {job.controller.key} ({job.controller.gains} gains)"
+    save_tracking_figure(result, out / rel, joint_names=robot.joint_names, units=units, title=title)
+    return rel
+
+
+def zoo_jobs(
+    robots: Iterable[ZooRobot] = ZOO,
+    controllers: Iterable[ZooController] = CONTROLLERS,
+    cases: Iterable[int] = (1, 2),
+    horizon: float = 10.0,
+    seed: int = 0,
+    figures: bool = True,
+    figure_controller: str = "smnn-rule",
+) -> list[ZooJob]:
+    """Every (robot, case, controller) run; figures for ``figure_controller`` in the first case."""
+    robots, controllers, cases = list(robots), list(controllers), list(cases)
+    keys = [c.key for c in controllers]
+    fig_key = figure_controller if figure_controller in keys else keys[-1]
+    jobs = []
+    for robot in robots:
+        for case in cases:
+            for ctrl in controllers:
+                fig = figures and ctrl.key == fig_key and case == cases[0]
+                jobs.append(ZooJob(robot, ctrl, case, horizon, seed, figure=fig))
+    return jobs
+
+
+def check_jobs(robots: Iterable[ZooRobot] = ZOO, horizon: float = 10.0) -> list[ZooJob]:
+    """The plant-step check: CT with the exact model (Case 1) and CT on Case 2, at the zoo's h and 0.1 ms."""
+    ct = zoo_controller("ct")
+    jobs = []
+    for robot in robots:
+        for substep in (None, FINE_SUBSTEP):
+            jobs.append(
+                ZooJob(robot, ct, 1, horizon, kind="check", substep=substep, exact_model=True, save=False)
+            )
+            jobs.append(ZooJob(robot, ct, 2, horizon, kind="check", substep=substep, save=False))
+    return jobs

@@ -1,0 +1,73 @@
+"""A zoo run's table numbers (:func:`table_row`) and the comparison with CT (:func:`compare_to_ct`)."""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+
+def pooled(values: Sequence[float | None]) -> float | None:
+    """RMS over joints of per-joint RMS values, sqrt(mean_j x_j^2); None if any is missing."""
+    arr = np.array([np.nan if v is None else v for v in values], dtype=float)
+    if arr.size == 0 or not np.all(np.isfinite(arr)):
+        return None
+    return float(np.sqrt(np.mean(arr**2)))
+
+
+def _worst_ratio(values: Sequence[float], limit: np.ndarray) -> float | None:
+    arr = np.asarray(values, dtype=float)
+    if arr.size == 0 or not np.all(np.isfinite(arr)):
+        return None
+    return float(np.max(arr / limit))
+
+
+def table_row(metrics: dict[str, Any], effort_limit: Sequence[float]) -> dict[str, Any]:
+    """The numbers of a run's table row, from its metrics (:func:`~smnn_pin.metrics.compute_metrics`).
+
+    Args:
+        metrics: The run's metrics.
+        effort_limit: The robot's effort limits (nv,) [N m] or [N].
+
+    Returns:
+        ``phases`` ([t0, t1] each), ``rms_error`` (pooled per phase), ``max_abs_error``,
+        ``rms_torque_ratio``, ``peak_torque_ratio``, ``chattering_ratio``, ``eps_final``,
+        ``diverged``, ``t_end``, ``wall_time_s``.
+    """
+    limit = np.asarray(effort_limit, dtype=float)
+    phases = metrics["phases"]
+    maxima = [x for p in phases for x in p["max_abs_error"] if x is not None and np.isfinite(x)]
+    return {
+        "phases": [[p["t0"], p["t1"]] for p in phases],
+        "rms_error": [pooled(p["rms_error"]) for p in phases],
+        "max_abs_error": float(max(maxima)) if maxima else None,
+        "rms_torque_ratio": _worst_ratio(metrics["rms_torque"], limit),
+        "peak_torque_ratio": _worst_ratio(metrics["peak_torque"], limit),
+        "chattering_ratio": _worst_ratio(metrics["chattering"], limit),
+        "eps_final": metrics.get("eps_final"),
+        "diverged": bool(metrics["diverged"]),
+        "t_end": metrics["t_end"],
+        "wall_time_s": metrics["wall_time_s"],
+    }
+
+
+def compare_to_ct(rows: list[dict[str, Any]]) -> None:
+    """Add ``vs_ct`` (ct_rms / rms per phase after the payload) and ``status`` to each zoo row, in place."""
+    ct = {(r["robot"], r["case"]): r for r in rows if r["controller"] == "ct"}
+    for row in rows:
+        ref = ct.get((row["robot"], row["case"]))
+        after = [i for i, (t0, _) in enumerate(row["phases"]) if t0 >= 2.0 - 1e-9]
+        ratios: list[float | None] = []
+        for i in after:
+            mine = row["rms_error"][i]
+            base = None if ref is None or i >= len(ref["rms_error"]) else ref["rms_error"][i]
+            ratios.append(None if mine is None or base is None or mine == 0 else base / mine)
+        row["vs_ct"] = ratios
+        if row["diverged"]:
+            row["status"] = f"diverged at {row['t_end']:.2f} s"
+        elif row["controller"] == "ct":
+            row["status"] = "baseline"
+        elif ratios and all(r is not None and r > 1.0 for r in ratios):
+            row["status"] = "beats CT"
+        else:
+            row["status"] = "loses to CT"

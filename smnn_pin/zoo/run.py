@@ -1,0 +1,142 @@
+"""Running the zoo: :func:`execute` (the worker pool) and :func:`run_zoo` (jobs, rows, zoo.md, zoo.json)."""
+
+from __future__ import annotations
+
+import multiprocessing
+import time
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from ..controllers.weighted import inertia_weights
+from ..exceptions import ConfigurationError
+from ..results import write_json
+from .jobs import ZooJob, _nominal, check_jobs, run_job, zoo_jobs
+from .rows import compare_to_ct
+from .spec import CONTROLLERS, FINE_SUBSTEP, ZOO, ZOO_TS, ZooController, ZooRobot
+from .table import format_markdown
+
+
+def execute(
+    jobs: Sequence[ZooJob], out: str | None, workers: int = 2, progress: bool = True
+) -> list[dict[str, Any]]:
+    """Run jobs in ``workers`` processes (1: in this process) with a progress bar; rows in job order."""
+    from tqdm import tqdm
+
+    rows: list[dict[str, Any] | None] = [None] * len(jobs)
+    bar = tqdm(total=len(jobs), desc="robot zoo", unit="run", disable=not progress)
+    try:
+        if workers <= 1:
+            for i, job in enumerate(jobs):
+                bar.set_postfix_str(job.label)
+                rows[i] = run_job(job, out)
+                bar.update()
+        else:
+            ctx = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+                pending: dict[Future[dict[str, Any]], int] = {
+                    pool.submit(run_job, job, out): i for i, job in enumerate(jobs)
+                }
+                while pending:
+                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        i = pending.pop(fut)
+                        rows[i] = fut.result()
+                        bar.set_postfix_str(jobs[i].label)
+                        bar.update()
+    finally:
+        bar.close()
+    return [r for r in rows if r is not None]
+
+
+def run_zoo(
+    out: str | Path,
+    *,
+    robots: Iterable[ZooRobot] = ZOO,
+    controllers: Iterable[ZooController] = CONTROLLERS,
+    cases: Iterable[int] = (1, 2),
+    horizon: float = 10.0,
+    seed: int = 0,
+    workers: int = 2,
+    figures: bool = True,
+    check: bool = True,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run the zoo and write ``out/zoo.md``, ``out/zoo.json``, the runs and the figures.
+
+    Args:
+        out: Output folder.
+        robots: Zoo entries.
+        controllers: Controller columns (computed torque must be one of them for ``vs CT``).
+        cases: 1 (no friction) and/or 2 (friction).
+        horizon: Final time [s] (10 in the paper; the tests use 4).
+        seed: Seed of every run.
+        workers: Worker processes (1: run here).
+        figures: Draw one tracking figure per robot.
+        check: Also run the plant-step check (:func:`check_jobs`).
+        progress: Show a tqdm progress bar.
+
+    Returns:
+        What ``zoo.json`` holds: ``rows``, ``check``, ``robots``, ``settings``.
+
+    Raises:
+        RobotNotFoundError: An unknown robot name.
+        ConfigurationError: A case other than 1 or 2.
+    """
+    robots, controllers, cases = list(robots), list(controllers), list(cases)
+    bad = [c for c in cases if c not in (1, 2)]
+    if bad or not cases:
+        raise ConfigurationError(f"cases must be 1 (no friction) and/or 2 (friction), got {cases}")
+    robot_summaries = [_robot_summary(r) for r in robots]  # loads each robot here: bad names fail early
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = zoo_jobs(robots, controllers, cases, horizon, seed, figures)
+    if check:
+        jobs += check_jobs(robots, horizon)
+    # Long runs first (more joints, finer steps), for a balanced pool.
+    order = sorted(
+        range(len(jobs)), key=lambda i: (jobs[i].substep == FINE_SUBSTEP, jobs[i].case), reverse=True
+    )
+    start = time.perf_counter()
+    rows_sorted = execute([jobs[i] for i in order], str(out), workers, progress)
+    rows: list[dict[str, Any]] = [{}] * len(jobs)
+    for i, row in zip(order, rows_sorted):
+        rows[i] = row
+    zoo_rows = [r for r in rows if r["kind"] == "zoo"]
+    compare_to_ct(zoo_rows)
+    summary = {
+        "settings": {
+            "horizon": horizon,
+            "cases": cases,
+            "seed": seed,
+            "ts": ZOO_TS,
+            "workers": workers,
+            "wall_time_s": time.perf_counter() - start,
+            "controllers": [asdict(c) for c in controllers],
+        },
+        "robots": robot_summaries,
+        "rows": zoo_rows,
+        "check": [r for r in rows if r["kind"] == "check"],
+    }
+    write_json(out / "zoo.json", summary)
+    (out / "zoo.md").write_text(format_markdown(summary))
+    return summary
+
+
+def _robot_summary(entry: ZooRobot) -> dict[str, Any]:
+    robot = _nominal(entry.name, entry.locked_joints)
+    return {
+        "name": entry.name,
+        "nv": robot.nv,
+        "locked_joints": list(entry.locked_joints),
+        "note": entry.note,
+        "joints": robot.joint_names,
+        "end_effector": robot.end_effector,
+        "mass": robot.total_mass(),
+        "effort_limit": robot.effort_limit.tolist(),
+        "inertia_at_home": np.diag(robot.mass_matrix(robot.q_home)).tolist(),
+        "rule_weights": inertia_weights(robot).tolist(),
+    }

@@ -1,0 +1,129 @@
+"""What the zoo runs: its robots, its controller columns, the gains rule and the plant step rule."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..controllers.weighted import WEIGHTED_NN, WEIGHTED_SMNN, inertia_weights
+from ..exceptions import ConfigurationError
+from ..robot import Robot
+from ..scenario import PAPER_ROBOT
+
+#: Controller period of every zoo run [s].
+ZOO_TS = 1e-3
+#: Plant step of the reference runs of the step check [s] (the project's default).
+FINE_SUBSTEP = 1e-4
+#: Largest h * lambda_max(M^-1 B) the plant step rule allows.
+STIFFNESS_MARGIN = 0.5
+
+
+@dataclass(frozen=True)
+class ZooRobot:
+    """One robot of the zoo.
+
+    Attributes:
+        name: ``load_robot`` name.
+        locked_joints: Joints locked out (grippers), so the robot is just its arm.
+        note: Shown in the table.
+    """
+
+    name: str
+    locked_joints: tuple[str, ...] = ()
+    note: str = ""
+
+
+#: The zoo: example-robot-data arms (grippers locked) and the paper's arm.
+ZOO: tuple[ZooRobot, ...] = (
+    ZooRobot("ur5"),
+    ZooRobot("ur10"),
+    ZooRobot("panda", ("panda_finger_joint1", "panda_finger_joint2"), "fingers locked"),
+    ZooRobot("z1", ("jointGripper",), "gripper locked"),
+    ZooRobot("xarm7"),
+    ZooRobot("so101", ("gripper",), "gripper locked"),
+    ZooRobot("kinova"),
+    ZooRobot(PAPER_ROBOT, note="paper's arm and scenario"),
+)
+
+
+@dataclass(frozen=True)
+class ZooController:
+    """One controller column of the zoo.
+
+    Attributes:
+        key: Row label and folder name, e.g. ``smnn-rule``.
+        controller: Registry name.
+        gains: ``paper``, ``rule`` or a short description.
+    """
+
+    key: str
+    controller: str
+    gains: str
+
+
+#: Computed torque; the SMNN and the NN alone with the paper's gains; both with the rule.
+CONTROLLERS: tuple[ZooController, ...] = (
+    ZooController("ct", "ct", "lam = 12"),
+    ZooController("smnn", "smnn", "paper"),
+    ZooController("nn", "nn", "paper"),
+    ZooController("smnn-rule", WEIGHTED_SMNN, "rule"),
+    ZooController("nn-rule", WEIGHTED_NN, "rule"),
+)
+
+
+def zoo_robot(name: str) -> ZooRobot:
+    """The zoo entry of a robot name; other names get an entry with nothing locked."""
+    for entry in ZOO:
+        if entry.name == name:
+            return entry
+    return ZooRobot(name)
+
+
+def zoo_controller(key: str) -> ZooController:
+    """A controller column by key.
+
+    Raises:
+        ConfigurationError: Unknown key (lists the valid ones).
+    """
+    for ctrl in CONTROLLERS:
+        if ctrl.key == key:
+            return ctrl
+    raise ConfigurationError(f'Unknown zoo controller "{key}"; valid: {[c.key for c in CONTROLLERS]}')
+
+
+def rule_options(robot: Robot) -> dict[str, Any]:
+    """The zoo's scaling rule as controller options of ``smnn:weighted`` / ``nn:weighted``.
+
+    Inertia-weighted sliding coordinates (see :mod:`smnn_pin.controllers.weighted`):
+    weights D_j = Mbar_jj(q_home) / max_k Mbar_kk(q_home); everything else
+    (lam = 12, eta = 45, 45, 5, 5, 48, 20 neurons, tau = Mbar U) is the paper's.
+
+    Args:
+        robot: The nominal robot.
+
+    Returns:
+        ``{"weights": [D_1, ..., D_n]}``.
+    """
+    return {"weights": inertia_weights(robot).tolist()}
+
+
+def plant_substep(robot: Robot, viscous: np.ndarray | None, ts: float = ZOO_TS) -> float:
+    """The zoo's RK4 step: Ts / n, n the least integer with h lambda_max(Mbar(q_home)^-1 B) <= 0.5.
+
+    Args:
+        robot: Nominal robot.
+        viscous: Viscous friction b (nv,) [N m s/rad], or None (no friction: h = Ts).
+        ts: Controller period [s].
+
+    Returns:
+        h [s], an integer divisor of ``ts``.
+    """
+    if viscous is None or not np.any(viscous > 0):
+        return ts
+    m = robot.mass_matrix(robot.q_home)
+    lam = float(np.max(np.linalg.eigvals(np.linalg.solve(m, np.diag(viscous))).real))
+    n = max(1, math.ceil(ts * lam / STIFFNESS_MARGIN))
+    return ts / n

@@ -1,0 +1,146 @@
+"""The zoo's markdown: the full table, the compact (README) table, the plant-step check, ``zoo.md``."""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+from .spec import FINE_SUBSTEP
+
+
+def _num(x: float | None, fmt: str = ".2e") -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def _ratios(values: Sequence[float | None]) -> str:
+    return ", ".join("-" if v is None else (f"x{v:.3g}") for v in values)
+
+
+def _phase_label(phase: Sequence[float], last: bool) -> str:
+    return f"[{phase[0]:g}, {phase[1]:g}{']' if last else ')'}"
+
+
+def format_table(rows: Sequence[dict[str, Any]]) -> str:
+    """The full zoo table (one row per run) as GitHub markdown."""
+    if not rows:
+        return "(no runs)\n"
+    phases = max((r["phases"] for r in rows), key=len)
+    head = (
+        ["robot", "case", "controller", "gains", "h [ms]"]
+        + [f"RMS e {_phase_label(p, i == len(phases) - 1)}" for i, p in enumerate(phases)]
+        + ["max abs e", "RMS tau/limit", "peak tau/limit", "chatter/limit", "eps(T)", "wall [s]", "diverged"]
+        + ["CT rms / rms after 2 s", "status"]
+    )
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        rms = list(r["rms_error"]) + [None] * (len(phases) - len(r["rms_error"]))
+        cells = (
+            [r["robot"], str(r["case"]), r["controller"], r["gains"], f"{1e3 * r['substep']:.3g}"]
+            + [_num(x) for x in rms]
+            + [
+                _num(r["max_abs_error"]),
+                _num(r["rms_torque_ratio"], ".3g"),
+                _num(r["peak_torque_ratio"], ".3g"),
+                _num(r["chattering_ratio"], ".3g"),
+                _num(r["eps_final"], ".4g"),
+                f"{r['wall_time_s']:.2f}",
+                f"yes ({r['t_end']:.2f} s)" if r["diverged"] else "no",
+                "" if r["controller"] == "ct" else _ratios(r.get("vs_ct", [])),
+                r.get("status", ""),
+            ]
+        )
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def format_summary_table(
+    rows: Sequence[dict[str, Any]], keys: Sequence[str] = ("ct", "smnn", "smnn-rule")
+) -> str:
+    """The compact table (README): per robot and case, RMS error after 2 s and torque, per controller."""
+    by = {(r["robot"], r["case"], r["controller"]): r for r in rows}
+    pairs = list(dict.fromkeys((r["robot"], r["case"]) for r in rows))
+    head = ["robot", "case"]
+    for key in keys:
+        head += [f"{key}: RMS e after 2 s", f"{key}: RMS tau/limit"] + (
+            [] if key == "ct" else [f"{key}: vs CT"]
+        )
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for robot, case in pairs:
+        cells = [robot, str(case)]
+        for key in keys:
+            r = by.get((robot, case, key))
+            if r is None:
+                cells += ["-", "-"] + ([] if key == "ct" else ["-"])
+                continue
+            after = [x for (t0, _), x in zip(r["phases"], r["rms_error"]) if t0 >= 2.0 - 1e-9]
+            cells += [" / ".join(_num(x) for x in after), _num(r["rms_torque_ratio"], ".2g")]
+            if key != "ct":
+                verdict = r.get("status", "")
+                if verdict in ("beats CT", "loses to CT"):
+                    verdict += f" ({_ratios(r.get('vs_ct', []))})"
+                cells.append(verdict)
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def format_check(rows: Sequence[dict[str, Any]]) -> str:
+    """The plant-step check as markdown: CT at the zoo's h against h = 0.1 ms."""
+    if not rows:
+        return ""
+    by: dict[tuple[str, int, bool], dict[float, dict[str, Any]]] = {}
+    for r in rows:
+        by.setdefault((r["robot"], r["case"], r["exact_model"]), {})[r["substep"]] = r
+    lines = [
+        "| robot | run | h [ms] | RMS e per phase at h | RMS e per phase at 0.1 ms | max rel. difference |",
+        "|---|---|---|---|---|---|",
+    ]
+    for (robot, case, exact), runs in by.items():
+        fine = runs.get(FINE_SUBSTEP)
+        coarse = [r for h, r in runs.items() if h != FINE_SUBSTEP]
+        if fine is None or not coarse:
+            continue
+        c = coarse[0]
+        diffs = [
+            abs(a - b) / abs(b)
+            for a, b in zip(c["rms_error"], fine["rms_error"])
+            if a is not None and b is not None and b != 0
+        ]
+        what = (
+            "CT, exact model (no payload/disturbance), Case 1" if exact else f"CT, full scenario, Case {case}"
+        )
+        coarse_rms = " / ".join(_num(x) for x in c["rms_error"])
+        fine_rms = " / ".join(_num(x) for x in fine["rms_error"])
+        lines.append(
+            f"| {robot} | {what} | {1e3 * c['substep']:.3g} | {coarse_rms} | {fine_rms} | "
+            f"{_num(max(diffs) if diffs else None, '.1e')} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def format_markdown(summary: dict[str, Any]) -> str:
+    """``zoo.md``: settings, robots, the compact table, the full table, the plant-step check."""
+    s = summary["settings"]
+    parts = [
+        "# Robot zoo\n",
+        f"Horizon {s['horizon']:g} s, Ts = {1e3 * s['ts']:g} ms, seed {s['seed']}, cases {s['cases']}; "
+        f"{len(summary['rows'])} runs in {s['wall_time_s']:.0f} s on {s['workers']} workers. "
+        "Rules: `smnn_pin/scenario.py` (generic scenario), `smnn_pin/zoo.py` (table, plant step), "
+        "`smnn_pin/controllers/weighted.py` (gains rule).\n",
+        "## Robots\n",
+        "| robot | joints | locked | mass [kg] | effort limits | rule weights D |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in summary["robots"]:
+        effort = ", ".join(f"{x:g}" for x in r["effort_limit"])
+        weights = ", ".join(f"{x:.2g}" for x in r["rule_weights"])
+        locked = ", ".join(r["locked_joints"]) or "-"
+        parts.append(f"| {r['name']} | {r['nv']} | {locked} | {r['mass']:.3g} | {effort} | {weights} |")
+    parts += [
+        "",
+        "## Summary (RMS error over all joints, phases after the payload change)\n",
+        format_summary_table(summary["rows"]),
+        "## Every run\n",
+        format_table(summary["rows"]),
+    ]
+    if summary.get("check"):
+        parts += ["## Plant step check (computed torque)\n", format_check(summary["check"])]
+    return "\n".join(parts)
