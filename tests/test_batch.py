@@ -122,7 +122,7 @@ THREADS_SCRIPT = """
 import numpy as np
 from smnn_pin import batch
 from smnn_pin.scenario import Scenario
-batch.MIN_COLUMNS = 1  # use both threads even for a small batch
+batch.engine.MIN_COLUMNS = 1  # use both threads even for a small batch
 scs = [Scenario(controller=c, seed=s, case=2, horizon=0.3, substep=5e-4, payload_time=0.1, payload_mass=m)
        for c, s, m in (("smnn", 1, 1.0), ("ct", 0, 2.0), ("nn", 2, 1.0), ("smnn", 3, 0.5))]
 one = batch.simulate_batch(scs, record="full", threads=1)

@@ -244,12 +244,12 @@ def test_animation_hook_calls_the_exporter(demo, tmp_path, monkeypatch):
     run_dir = (
         out / next(s for s in report["studies"] if s["name"] == paper.ANIMATION_STUDY)["runs"][0]["path"]
     )
-    monkeypatch.setattr(paper, "find_html_exporter", lambda: fake_export)
+    monkeypatch.setattr(paper.animation, "find_html_exporter", lambda: fake_export)
     path = paper.export_animation(run_dir, tmp_path / "a.html", fps=12)
     assert path == tmp_path / "a.html" and path.read_text() == "<html></html>"
     ((result, _, robot, fps),) = calls
     assert fps == 12 and robot is None and result.config["scenario"]["controller"] == "smnn"
-    monkeypatch.setattr(paper, "find_html_exporter", lambda: None)
+    monkeypatch.setattr(paper.animation, "find_html_exporter", lambda: None)
     assert paper.export_animation(run_dir, tmp_path / "b.html") is None
     assert not (tmp_path / "b.html").exists()
 
@@ -331,7 +331,7 @@ def test_a_failing_animation_does_not_lose_the_table(tmp_path, monkeypatch):
     def broken(result, path, robot=None, *, fps=40.0):
         raise OptionalDependencyError("meshcat", "HTML animation", "viz")
 
-    monkeypatch.setattr(paper, "find_html_exporter", lambda: broken)
+    monkeypatch.setattr(paper.animation, "find_html_exporter", lambda: broken)
     report = paper.run_paper(
         tmp_path, horizon=0.1, studies=[paper.ANIMATION_STUDY], workers=1, progress=False, practical=False
     )

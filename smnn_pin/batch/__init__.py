@@ -37,17 +37,12 @@ Modules, one idea each: :mod:`~smnn_pin.batch.members` (batch keys,
 :mod:`~smnn_pin.batch.controllers` (the vectorised controller groups),
 :mod:`~smnn_pin.batch.pools` (:func:`model_key`, one ``pin.ModelPool`` per true
 model) and :mod:`~smnn_pin.batch.engine` (:func:`simulate_batch` and its lockstep
-loop). Everything public is importable from here, and ``MIN_COLUMNS`` set here
-(``smnn_pin.batch.MIN_COLUMNS = 1``) is the one the engine reads.
+loop). Everything public is importable from here; the engine reads its own
+``smnn_pin.batch.engine.MIN_COLUMNS``.
 """
 
 from __future__ import annotations
 
-import sys
-import types
-from typing import Any
-
-from . import engine
 from .engine import MIN_COLUMNS, RECORD_MODES, default_threads, simulate_batch
 from .members import BATCH_CONTROLLERS, MemberResult, RobotCache, batch_key, robot_key, unbatchable_reason
 from .pools import _Pools as _Pools  # private, but tests spy on it here
@@ -66,15 +61,3 @@ __all__ = [
     "simulate_batch",
     "unbatchable_reason",
 ]
-
-
-class _Package(types.ModuleType):
-    """This package as a module: setting ``MIN_COLUMNS`` here also sets the engine's."""
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        if name == "MIN_COLUMNS":
-            setattr(engine, name, value)
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package

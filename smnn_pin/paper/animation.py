@@ -31,9 +31,7 @@ def export_animation(run_dir: Path, path: Path, fps: float = 30.0) -> Path | Non
     Returns:
         ``path`` if written, None if no exporter is available.
     """
-    from .. import paper  # looked up on the package: smnn_pin.paper.find_html_exporter can be patched
-
-    exporter = paper.find_html_exporter()
+    exporter = find_html_exporter()
     if exporter is None:
         return None
     from ..results import load_trajectory
