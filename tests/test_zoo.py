@@ -75,7 +75,7 @@ def _ratio_after_payload(summary: dict, robot: str, case: int, controller: str) 
 # --------------------------------------------------------------------- the rule
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_rule_smnn_beats_ct_after_payload_case1(zoo, robot):
-    """Seen (seed 0): CT RMS / rule-SMNN RMS on [2, 4] s = 15 (ur10), 15 (xarm7), 56 (kinova)."""
+    """Seen (seed 0): CT RMS / rule-SMNN RMS on [2, 4] s = 15 (ur10), 15 (xarm7), 6.1 (kinova)."""
     _, summary = zoo
     rule = _row(summary, robot, 1, "smnn-rule")
     assert not rule["diverged"], rule["status"]
@@ -86,7 +86,7 @@ def test_rule_smnn_beats_ct_after_payload_case1(zoo, robot):
 
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_rule_smnn_beats_ct_after_payload_case2(zoo, robot):
-    """With friction too. Seen: 1.36 (ur10), 1.06 (xarm7: its 1.4e-4 kg m^2 wrist), 71 (kinova)."""
+    """With friction too. Seen: 1.36 (ur10), 1.06 (xarm7: its 1.4e-4 kg m^2 wrist), 36 (kinova)."""
     _, summary = zoo
     rule = _row(summary, robot, 2, "smnn-rule")
     assert not rule["diverged"], rule["status"]
