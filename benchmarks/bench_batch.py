@@ -49,7 +49,7 @@ def main() -> None:
     from smnn_pin.batch import RobotCache, default_threads, simulate_batch
     from smnn_pin.scenario import Scenario
     from smnn_pin.simulate import simulate
-    from smnn_pin.sweep import Sweep, run_sweep
+    from smnn_pin.studies.sweep import Sweep, run_sweep
 
     cache = RobotCache()
     ct = Scenario(robot="ur5", controller="ct", horizon=args.horizon, substep=1e-3)

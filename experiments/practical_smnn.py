@@ -5,7 +5,7 @@ import json
 import time
 from pathlib import Path
 
-from smnn_pin.practical_study import TABLE_CONDITIONS, TABLE_CONTROLLERS, practical_figure, practical_table
+from smnn_pin.studies.practical import TABLE_CONDITIONS, TABLE_CONTROLLERS, practical_figure, practical_table
 
 if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__)

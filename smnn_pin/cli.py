@@ -17,7 +17,12 @@ import numpy as np
 from .exceptions import SmnnPinError
 
 #: Modules that add subcommands (each has ``add_cli(subparsers)``).
-COMMAND_MODULES: tuple[str, ...] = ("smnn_pin.paper", "smnn_pin.viz_cli", "smnn_pin.sweep", "smnn_pin.zoo")
+COMMAND_MODULES: tuple[str, ...] = (
+    "smnn_pin.studies.paper",
+    "smnn_pin.viz_cli",
+    "smnn_pin.studies.sweep",
+    "smnn_pin.studies.zoo",
+)
 
 
 def parse_floats(text: str) -> list[float]:

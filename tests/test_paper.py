@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from smnn_pin import paper
 from smnn_pin.cli import main
 from smnn_pin.controllers import REGISTRY
 from smnn_pin.exceptions import ConfigurationError
 from smnn_pin.metrics import chattering, max_abs_error, rms, rms_error
 from smnn_pin.results import load_trajectory
+from smnn_pin.studies import paper
 
 HORIZON = 2.2  # covers [0, 2) and, after the payload, [2, 2.2]
 SEEDS = 2
@@ -345,7 +345,7 @@ def test_a_failing_animation_does_not_lose_the_table(tmp_path, monkeypatch):
 
 def test_practical_section_is_in_the_results(tmp_path):
     """The practical-SMNN comparison runs with the paper and its table lands in results.md/json."""
-    from smnn_pin import practical_study as ps
+    from smnn_pin.studies import practical as ps
 
     report = paper.run_paper(
         tmp_path,

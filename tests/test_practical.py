@@ -19,9 +19,9 @@ from smnn_pin.cli import build_parser, scenario_from_args
 from smnn_pin.controllers import PRESETS, make_controller
 from smnn_pin.controllers.practical import PracticalSMNN
 from smnn_pin.exceptions import ConfigurationError
-from smnn_pin.practical_study import CONDITIONS, Job, run_records
 from smnn_pin.references import RefSample
 from smnn_pin.scenario import Scenario, run
+from smnn_pin.studies.practical import CONDITIONS, Job, run_records
 
 #: sha256 of the 300 torques (float64, C order) of the controller (seed 0) fed the fixed state and
 #: reference sequence of :func:`_open_loop_taus`, computed with the code of commit 3b96fec (the SMNN

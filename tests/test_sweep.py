@@ -8,12 +8,12 @@ import sys
 import numpy as np
 import pytest
 
-from smnn_pin import sweep as sweep_mod
 from smnn_pin.cli import main
 from smnn_pin.exceptions import ConfigurationError, OptionalDependencyError
 from smnn_pin.metrics import compute_metrics, rms_error
 from smnn_pin.scenario import Scenario, run
-from smnn_pin.sweep import (
+from smnn_pin.studies import sweep as sweep_mod
+from smnn_pin.studies.sweep import (
     DaskExecutor,
     SchedulerError,
     Sweep,

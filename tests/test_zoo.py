@@ -17,7 +17,7 @@ from smnn_pin.references import RefSample
 from smnn_pin.results import load_trajectory
 from smnn_pin.robot import load_robot
 from smnn_pin.scenario import Scenario, build, run
-from smnn_pin.zoo import (
+from smnn_pin.studies.zoo import (
     STIFFNESS_MARGIN,
     ZOO_TS,
     format_table,

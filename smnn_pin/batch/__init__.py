@@ -30,7 +30,7 @@ A member that diverges (same tests and messages as
 Vectorised controllers: ``ct``, ``pd``, ``smnn``, ``nn`` (exact classes, not
 subclasses). A scenario with another controller, a sensor model or a robot
 with continuous joints is not batchable (:func:`unbatchable_reason`);
-:mod:`smnn_pin.sweep` runs those alone.
+:mod:`smnn_pin.studies.sweep` runs those alone.
 
 Modules, one idea each: :mod:`~smnn_pin.batch.members` (batch keys,
 :func:`unbatchable_reason`, :class:`RobotCache`, :class:`MemberResult`),

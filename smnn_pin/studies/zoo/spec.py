@@ -8,10 +8,10 @@ from typing import Any
 
 import numpy as np
 
-from ..controllers.weighted import WEIGHTED_NN, WEIGHTED_SMNN, inertia_weights
-from ..exceptions import ConfigurationError
-from ..robot import Robot
-from ..scenario import PAPER_ROBOT
+from ...controllers.weighted import WEIGHTED_NN, WEIGHTED_SMNN, inertia_weights
+from ...exceptions import ConfigurationError
+from ...robot import Robot
+from ...scenario import PAPER_ROBOT
 
 #: Controller period of every zoo run [s].
 ZOO_TS = 1e-3

@@ -14,9 +14,9 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from ..exceptions import ConfigurationError, SmnnPinError
-from ..results import write_json
-from ..scenario import PAPER_ROBOT
+from ...exceptions import ConfigurationError, SmnnPinError
+from ...results import write_json
+from ...scenario import PAPER_ROBOT
 from .animation import ANIMATION_FILE, ANIMATION_STUDY, export_animation
 from .studies import Study, paper_studies
 from .table import LOST_ERROR, results_markdown, summarize_study, table_windows
@@ -70,7 +70,7 @@ def run_paper(
         animation: Export the HTML animation of :data:`ANIMATION_STUDY` (if it ran).
         fps: Frames per second of the animation.
         practical: Also run the practical-SMNN comparison (CT, literal and practical
-            SMNN at 250 N m under hardware-like conditions; :mod:`smnn_pin.practical_study`)
+            SMNN at 250 N m under hardware-like conditions; :mod:`smnn_pin.studies.practical`)
             and add its table to ``results.md`` (files under ``DIR/practical/``).
         practical_seeds: Seeds of that comparison (the README's table: 0, 1, 2).
         practical_conditions: Its conditions (default: the README table's four).
@@ -82,7 +82,7 @@ def run_paper(
         ConfigurationError: Bad horizon, seeds, workers, references or study names,
             or a study's controller is not registered.
     """
-    from ..controllers import REGISTRY
+    from ...controllers import REGISTRY
 
     if not (np.isfinite(horizon) and horizon > 0):
         raise ConfigurationError(f"horizon must be > 0 [s], got {horizon}")
@@ -180,7 +180,7 @@ def _run_practical(
     out: Path, horizon: float, seeds: Sequence[int], conditions: Sequence[str] | None, workers: int | None
 ) -> dict[str, Any]:
     """The practical-SMNN section: its table, records and (for a full horizon) its figure."""
-    from .. import practical_study as ps
+    from .. import practical as ps
 
     pdir = out / "practical"
     pdir.mkdir(parents=True, exist_ok=True)

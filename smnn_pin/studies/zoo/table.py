@@ -123,7 +123,7 @@ def format_markdown(summary: dict[str, Any]) -> str:
         "# Robot zoo\n",
         f"Horizon {s['horizon']:g} s, Ts = {1e3 * s['ts']:g} ms, seed {s['seed']}, cases {s['cases']}; "
         f"{len(summary['rows'])} runs in {s['wall_time_s']:.0f} s on {s['workers']} workers. "
-        "Rules: `smnn_pin/scenario.py` (generic scenario), `smnn_pin/zoo/` (table, plant step), "
+        "Rules: `smnn_pin/scenario.py` (generic scenario), `smnn_pin/studies/zoo/` (table, plant step), "
         "`smnn_pin/controllers/weighted.py` (gains rule).\n",
         "## Robots\n",
         "| robot | joints | locked | mass [kg] | effort limits | rule weights D |",

@@ -11,9 +11,9 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from ..controllers.weighted import inertia_weights
-from ..exceptions import ConfigurationError
-from ..results import write_json
+from ...controllers.weighted import inertia_weights
+from ...exceptions import ConfigurationError
+from ...results import write_json
 from .jobs import ZooJob, _nominal, check_jobs, run_job, zoo_jobs
 from .rows import compare_to_ct
 from .spec import CONTROLLERS, FINE_SUBSTEP, ZOO, ZOO_TS, ZooController, ZooRobot

@@ -35,11 +35,11 @@ count, failures, median and 5th/95th percentiles over the runs that did not
 diverge), ``sweep.json`` (the sweep), and plots: ``rms_error_by_controller.png``
 and ``rms_error_vs_<axis>.png`` for each numeric axis (e.g. payload).
 
-Modules, one idea each: :mod:`~smnn_pin.sweep.spec` (axes, :class:`Sweep`,
-runs), :mod:`~smnn_pin.sweep.rows` (a run's row), :mod:`~smnn_pin.sweep.tasks`
-(planning; what workers run), :mod:`~smnn_pin.sweep.execute` (executors,
-:func:`run_sweep`), :mod:`~smnn_pin.sweep.summary`, :mod:`~smnn_pin.sweep.plots`,
-:mod:`~smnn_pin.sweep.outputs` (files) and :mod:`~smnn_pin.sweep.cli`
+Modules, one idea each: :mod:`~smnn_pin.studies.sweep.spec` (axes, :class:`Sweep`,
+runs), :mod:`~smnn_pin.studies.sweep.rows` (a run's row), :mod:`~smnn_pin.studies.sweep.tasks`
+(planning; what workers run), :mod:`~smnn_pin.studies.sweep.execute` (executors,
+:func:`run_sweep`), :mod:`~smnn_pin.studies.sweep.summary`, :mod:`~smnn_pin.studies.sweep.plots`,
+:mod:`~smnn_pin.studies.sweep.outputs` (files) and :mod:`~smnn_pin.studies.sweep.cli`
 (``smnn-pin sweep``). Everything public is importable from here.
 """
 

@@ -28,9 +28,9 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from .exceptions import ConfigurationError
-from .metrics import chattering, max_abs_error, rms, rms_error
-from .scenario import Scenario, run
+from ...exceptions import ConfigurationError
+from ...metrics import chattering, max_abs_error, rms, rms_error
+from ...scenario import Scenario, run
 
 #: The torque limit of every compared controller [N m].
 TORQUE_LIMIT = 250.0

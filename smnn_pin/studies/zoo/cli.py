@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from ..exceptions import ConfigurationError
+from ...exceptions import ConfigurationError
 from .run import run_zoo
 from .spec import CONTROLLERS, ZOO, zoo_controller, zoo_robot
 from .table import format_summary_table

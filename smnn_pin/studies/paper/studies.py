@@ -1,6 +1,6 @@
 """The paper's studies: :class:`Study` (a controller, a reference, a case, seeds) and :func:`paper_studies`.
 
-The list is the table of :mod:`smnn_pin.paper`: Figs 4-11 and the two CT
+The list is the table of :mod:`smnn_pin.studies.paper`: Figs 4-11 and the two CT
 triangle runs of the comparison table, on the paper's two-link arm.
 """
 
@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import ConfigurationError
-from ..scenario import PAPER_ROBOT, Scenario
+from ...exceptions import ConfigurationError
+from ...scenario import PAPER_ROBOT, Scenario
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
-from ..exceptions import ConfigurationError, OptionalDependencyError, SmnnPinError
+from ...exceptions import ConfigurationError, OptionalDependencyError, SmnnPinError
 from .spec import Run, Sweep
 from .tasks import MAX_BATCH, Task, _robot_cache, plan, run_task
 
@@ -38,7 +38,7 @@ class LocalExecutor:
     """
 
     def __init__(self, workers: int | None = None, threads: int | None = None):
-        from ..batch import default_threads
+        from ...batch import default_threads
 
         cores = default_threads()
         self.workers = cores if workers is None else int(workers)
@@ -243,7 +243,7 @@ def _validate(runs: Sequence[Run]) -> None:
     """Build one scenario per distinct (robot, controller, options) here, so bad options fail early."""
     seen = set()
     robots = _robot_cache()
-    from ..scenario import build
+    from ...scenario import build
 
     for run in runs:
         sc = run.scenario

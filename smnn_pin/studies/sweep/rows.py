@@ -5,7 +5,7 @@ disturbance times inside the horizon) and :func:`make_row` turns the run's
 per-phase and whole-run metrics into its row: axis values, controller, seed,
 mode, the per-phase and whole-run errors, torque, chattering, eps at the end,
 divergence and wall time, over joints and per joint (the columns are listed
-in :mod:`smnn_pin.sweep`).
+in :mod:`smnn_pin.studies.sweep`).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ..scenario import Scenario
+from ...scenario import Scenario
 from .spec import Run
 
 
@@ -50,7 +50,7 @@ def make_row(run: Run, metrics: Mapping[str, Any], whole: Mapping[str, Any], mod
         mode: ``batch`` or ``single`` (how it was run).
 
     Returns:
-        Column name -> value (see :mod:`smnn_pin.sweep`).
+        Column name -> value (see :mod:`smnn_pin.studies.sweep`).
     """
     sc = run.scenario
     row: dict[str, Any] = {"run": run.run}

@@ -1,7 +1,7 @@
 """The paper's runs as jobs: :class:`Job`, :func:`run_job` (one, in a worker), :func:`run_jobs` (the pool).
 
 :func:`run_job` is sent to spawned worker processes, which import it by this
-module's path (``smnn_pin.paper.workers``).
+module's path (``smnn_pin.studies.paper.workers``).
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
-from ..exceptions import ConfigurationError
-from ..results import save_result
-from ..scenario import Scenario, run
+from ...exceptions import ConfigurationError
+from ...results import save_result
+from ...scenario import Scenario, run
 from .table import run_status, table_metrics
 
 
@@ -40,7 +40,7 @@ def run_job(job: Job) -> dict[str, Any]:
     result = run(job.scenario)
     save_result(result, Path(job.run_dir))
     if job.figure_path is not None or job.diagnostics_path is not None:
-        from ..plots import save_diagnostics_figure, save_tracking_figure
+        from ...plots import save_diagnostics_figure, save_tracking_figure
 
         if job.figure_path is not None:
             save_tracking_figure(result, job.figure_path, title=job.title)

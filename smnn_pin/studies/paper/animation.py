@@ -13,7 +13,7 @@ ANIMATION_FILE = "animation_smnn_case2.html"
 def find_html_exporter() -> Callable[..., Any] | None:
     """``smnn_pin.viz.export_html`` if that module provides it, else None (the hook stays idle)."""
     try:
-        from .. import viz  # type: ignore[attr-defined]
+        from ... import viz  # type: ignore[attr-defined]
     except ImportError:
         return None
     exporter = getattr(viz, "export_html", None)
@@ -34,7 +34,7 @@ def export_animation(run_dir: Path, path: Path, fps: float = 30.0) -> Path | Non
     exporter = find_html_exporter()
     if exporter is None:
         return None
-    from ..results import load_trajectory
+    from ...results import load_trajectory
 
     result = load_trajectory(run_dir)
     exporter(result, Path(path), fps=fps)  # viz rebuilds the robot from result.config

@@ -4,7 +4,7 @@
 of runs the batch engine vectorises, small groups of the others) and
 :func:`run_task` does one task and returns its table rows. ``run_task`` is the
 function sent to worker processes and Dask workers, which import it by this
-module's path (``smnn_pin.sweep.tasks``); each process keeps one robot cache
+module's path (``smnn_pin.studies.sweep.tasks``); each process keeps one robot cache
 between tasks.
 """
 
@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-from ..exceptions import ConfigurationError, SimulationDiverged
+from ...exceptions import ConfigurationError, SimulationDiverged
 from .rows import make_row, phase_bounds
 from .spec import Run
 
@@ -43,14 +43,14 @@ _ROBOTS: Any = None  # one robot cache per process (worker processes keep theirs
 def _robot_cache() -> Any:
     global _ROBOTS
     if _ROBOTS is None:
-        from ..batch import RobotCache
+        from ...batch import RobotCache
 
         _ROBOTS = RobotCache()
     return _ROBOTS
 
 
 def _rows_of(run: Run, result: Any, mode: str) -> dict[str, Any]:
-    from ..metrics import compute_metrics
+    from ...metrics import compute_metrics
 
     metrics = compute_metrics(result, phase_bounds(run.scenario))
     whole = compute_metrics(result, [0.0, float(run.scenario.horizon)])
@@ -59,8 +59,8 @@ def _rows_of(run: Run, result: Any, mode: str) -> dict[str, Any]:
 
 def _single_row(run: Run, robots: Any, built: Any = None) -> dict[str, Any]:
     """A run done alone (``scenario.run`` with the cached robot)."""
-    from ..scenario import run as run_scenario
-    from ..simulate import simulate
+    from ...scenario import run as run_scenario
+    from ...simulate import simulate
 
     sc = run.scenario
     if getattr(sc, "sensor", None) is not None:  # the sensor set-up lives in scenario.run
@@ -79,7 +79,7 @@ def _single_row(run: Run, robots: Any, built: Any = None) -> dict[str, Any]:
 
 def run_task(task: Task) -> list[dict[str, Any]]:
     """Run a task and return its table rows (what executors call, here or on a worker)."""
-    from ..batch import simulate_batch, unbatchable_reason
+    from ...batch import simulate_batch, unbatchable_reason
 
     robots = _robot_cache()
     rows = []
@@ -114,7 +114,7 @@ def plan(runs: Sequence[Run], *, slots: int = 1, batch_size: int = MAX_BATCH, th
     Returns:
         The tasks, in run order of their first run.
     """
-    from ..batch import batch_key, unbatchable_reason
+    from ...batch import batch_key, unbatchable_reason
 
     if batch_size < 1:
         raise ConfigurationError(f"batch_size must be >= 1, got {batch_size}")

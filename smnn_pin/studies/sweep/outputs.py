@@ -63,7 +63,7 @@ def _parse_cell(key: str, text: str) -> Any:
 
 def write_outputs(result: SweepResult, out: Path, plots: bool = True) -> dict[str, Path]:
     """Write ``runs.csv``, ``summary.md``, ``summary.json``, ``sweep.json`` and the plots into ``out``."""
-    from ..results import write_json
+    from ...results import write_json
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -36,12 +36,12 @@ and a status: ``ok``, ``diverged`` (the simulation stopped: state or torque
 beyond its limit) or ``lost`` (it ran to the end but some |e| exceeded
 :data:`LOST_ERROR`: the arm went around instead of tracking).
 
-Modules, one idea each: :mod:`~smnn_pin.paper.studies` (:class:`Study`, the
-list), :mod:`~smnn_pin.paper.table` (windows, per-run numbers, status, the
-markdown table), :mod:`~smnn_pin.paper.workers` (a run per job, the pool of
-spawned workers), :mod:`~smnn_pin.paper.animation` (the HTML animation hook),
-:mod:`~smnn_pin.paper.run` (:func:`run_paper`, the practical section, the docs
-figures) and :mod:`~smnn_pin.paper.cli` (``smnn-pin paper``). Everything public
+Modules, one idea each: :mod:`~smnn_pin.studies.paper.studies` (:class:`Study`, the
+list), :mod:`~smnn_pin.studies.paper.table` (windows, per-run numbers, status, the
+markdown table), :mod:`~smnn_pin.studies.paper.workers` (a run per job, the pool of
+spawned workers), :mod:`~smnn_pin.studies.paper.animation` (the HTML animation hook),
+:mod:`~smnn_pin.studies.paper.run` (:func:`run_paper`, the practical section, the docs
+figures) and :mod:`~smnn_pin.studies.paper.cli` (``smnn-pin paper``). Everything public
 is importable from here.
 """
 

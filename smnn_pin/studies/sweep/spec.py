@@ -17,8 +17,8 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from ..exceptions import ConfigurationError
-from ..scenario import Scenario
+from ...exceptions import ConfigurationError
+from ...scenario import Scenario
 
 
 @dataclass(frozen=True)
@@ -119,7 +119,7 @@ class Sweep:
     axes: dict[str, tuple[Any, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        from ..controllers import REGISTRY
+        from ...controllers import REGISTRY
 
         checked: dict[str, tuple[Any, ...]] = {}
         for axis, values in dict(self.axes).items():

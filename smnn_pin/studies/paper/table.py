@@ -3,7 +3,7 @@
 :func:`table_metrics` computes a run's numbers from its result alone (so they
 can be recomputed from a saved trajectory), :func:`run_status` labels it ``ok``,
 ``diverged`` or ``lost``, :func:`summarize_study` pools a study's seeds and
-:func:`results_markdown` writes the table of a :func:`~smnn_pin.paper.run.run_paper`
+:func:`results_markdown` writes the table of a :func:`~smnn_pin.studies.paper.run.run_paper`
 report.
 """
 
@@ -14,8 +14,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ..metrics import chattering, max_abs_error, rms, rms_error
-from ..simulate import SimulationResult
+from ...metrics import chattering, max_abs_error, rms, rms_error
+from ...simulate import SimulationResult
 
 #: A run whose |e| exceeds this anywhere [rad] is reported as ``lost`` (the arm went around).
 LOST_ERROR = math.pi

@@ -26,12 +26,12 @@ keeps h * lambda_max(Mbar(q_home)^-1 B) <= 0.5, B the Case 2 viscous friction
 (Case 1: h = Ts = 1 ms). Light wrists with the scaled friction are stiff: UR10
 needs h = 1/3 ms, at 1 ms RK4 blows up whatever the controller.
 
-Modules, one idea each: :mod:`~smnn_pin.zoo.spec` (the robots, the controller
-columns, the gains rule, the plant step rule), :mod:`~smnn_pin.zoo.rows` (a
-run's table numbers, the comparison with CT), :mod:`~smnn_pin.zoo.jobs` (the
-runs as jobs; what a worker does), :mod:`~smnn_pin.zoo.run` (the pool,
-:func:`run_zoo`), :mod:`~smnn_pin.zoo.table` (``zoo.md``) and
-:mod:`~smnn_pin.zoo.cli` (``smnn-pin zoo``). Everything public is importable
+Modules, one idea each: :mod:`~smnn_pin.studies.zoo.spec` (the robots, the controller
+columns, the gains rule, the plant step rule), :mod:`~smnn_pin.studies.zoo.rows` (a
+run's table numbers, the comparison with CT), :mod:`~smnn_pin.studies.zoo.jobs` (the
+runs as jobs; what a worker does), :mod:`~smnn_pin.studies.zoo.run` (the pool,
+:func:`run_zoo`), :mod:`~smnn_pin.studies.zoo.table` (``zoo.md``) and
+:mod:`~smnn_pin.studies.zoo.cli` (``smnn-pin zoo``). Everything public is importable
 from here.
 """
 

@@ -1,4 +1,4 @@
-"""``smnn-pin sweep``: axis flags to a :class:`~smnn_pin.sweep.spec.Sweep`, run, write.
+"""``smnn-pin sweep``: axis flags to a :class:`~smnn_pin.studies.sweep.spec.Sweep`, run, write.
 
 :func:`add_cli` adds the subcommand (the scenario flags of ``smnn-pin run``
 give the base scenario, :data:`AXIS_FLAGS` the axes, plus executor and output
@@ -37,7 +37,7 @@ AXIS_FLAGS = {
 
 def sweep_from_args(args: argparse.Namespace) -> Sweep:
     """The sweep described by parsed ``smnn-pin sweep`` flags."""
-    from ..cli import scenario_from_args
+    from ...cli import scenario_from_args
 
     axes: dict[str, list[Any]] = {}
     for flag, axis in AXIS_FLAGS.items():
@@ -79,7 +79,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def add_cli(subparsers: Any) -> None:
     """Add ``smnn-pin sweep`` to the CLI."""
-    from ..cli import add_scenario_arguments
+    from ...cli import add_scenario_arguments
 
     p = subparsers.add_parser(
         "sweep",

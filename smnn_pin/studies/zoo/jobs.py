@@ -1,7 +1,7 @@
 """The zoo's runs as jobs: :class:`ZooJob`, its scenario, which jobs, :func:`run_job` (one, in a worker).
 
 :func:`run_job` is sent to spawned worker processes, which import it by this
-module's path (``smnn_pin.zoo.jobs``); each process caches its robots.
+module's path (``smnn_pin.studies.zoo.jobs``); each process caches its robots.
 """
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Iterable
 
-from ..metrics import compute_metrics
-from ..results import save_result
-from ..robot import Robot, load_robot
-from ..scenario import Scenario, build, run
+from ...metrics import compute_metrics
+from ...results import save_result
+from ...robot import Robot, load_robot
+from ...scenario import Scenario, build, run
 from .rows import table_row
 from .spec import (
     CONTROLLERS,
@@ -147,7 +147,7 @@ def run_job(job: ZooJob, out: str | None) -> dict[str, Any]:
 
 def _save_figure(result: Any, job: ZooJob, out: Path) -> str:
     robot = _nominal(job.robot.name, job.robot.locked_joints)
-    from ..plots import save_tracking_figure
+    from ...plots import save_tracking_figure
 
     units = ["m" if kind.replace("JointModel", "").startswith("P") else "rad" for kind in robot.joint_types]
     rel = f"figures/{job.robot.name}.png"
