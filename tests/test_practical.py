@@ -10,7 +10,7 @@ use the seed, so its runs without noise are made once per (case, reference).
 
 from __future__ import annotations
 
-import hashlib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,18 +23,34 @@ from smnn_pin.references import RefSample
 from smnn_pin.scenario import Scenario, run
 from smnn_pin.studies.practical import CONDITIONS, Job, run_records
 
-#: sha256 of the 300 torques (float64, C order) of the controller (seed 0) fed the fixed state and
-#: reference sequence of :func:`_open_loop_taus`, computed with the code of commit 3b96fec (the SMNN
-#: as first committed). Open loop, so the fingerprint is the controller's alone: the closed loop's
-#: torques moved in the last bits when the plant's ABA changed convention (commit ab14894).
-LITERAL_FINGERPRINTS = {
-    "smnn": "0dc79a436f7da743a222dc5725ab184de6ede250ea6ede3d753fb7462ed04e0c",
-    "nn": "e92fae66cf326761848dad58947edeb4cfe9e65558b60a7a93b52f8490543953",
-}
+#: The 300 open-loop torques of the literal smnn and nn controllers (seed 0) fed the fixed state and
+#: reference sequence of :func:`_open_loop_taus`, as the SMNN was first committed (3b96fec): written once
+#: from the SHA-256 fingerprints that the test used to hold (the file's header gives them; its values hash
+#: to them). Open loop, so they are the controller's alone.
+LITERAL_TORQUES = Path(__file__).parent / "data" / "literal_open_loop_torques.csv"
+#: tau[299] of the same runs, as the test has held it since the SMNN was first committed.
 LITERAL_TAU_299 = {
     "smnn": [346.41825763910043, 138.16914031380244],
     "nn": [479.46751693248086, 202.10650024539524],
 }
+#: Tolerance on the stored torques, relative to the largest torque of the run. The open loop is not
+#: chaotic (300 samples of a stable adaptation), so BLAS kernels that round differently (numpy's OpenBLAS
+#: picks them per CPU: Haswell, SkylakeX, Sandybridge, ...) move the torques by ~1 ulp, 3e-16 measured.
+#: 1e-9 leaves that six orders of room and still fails for any change of the law (a changed gain,
+#: term or update order moves the torques by > 1e-6).
+LITERAL_RTOL = 1e-9
+
+
+def _literal_torques(name: str) -> np.ndarray:
+    cols = {"smnn": [0, 1], "nn": [2, 3]}[name]
+    return np.loadtxt(LITERAL_TORQUES, delimiter=",")[:, cols]
+
+
+def _assert_close_to_stored(tau: np.ndarray, stored: np.ndarray) -> None:
+    assert tau.shape == stored.shape
+    scale = np.abs(stored).max()
+    np.testing.assert_allclose(tau, stored, rtol=0.0, atol=LITERAL_RTOL * scale)
+
 
 LIMIT = 250.0
 PROBES = ("ts5", "encoder_fd", "noise", "encoder_fd_noise", "all")
@@ -57,20 +73,28 @@ def _open_loop_taus(controller: str, robot, **options) -> np.ndarray:
     return np.ascontiguousarray(np.array(taus), dtype=np.float64)
 
 
-def _digest(tau: np.ndarray) -> str:
-    return hashlib.sha256(tau.tobytes()).hexdigest()
-
-
 # --------------------------------------------------------------------------- the literal law
 @pytest.mark.parametrize("name", ["smnn", "nn"])
-def test_literal_controllers_are_bit_for_bit_what_they_were(two_link, name):
+def test_literal_controllers_are_what_they_were(two_link, name):
     tau = _open_loop_taus(name, two_link)
-    assert tau[299].tolist() == LITERAL_TAU_299[name]
-    assert _digest(tau) == LITERAL_FINGERPRINTS[name]
+    _assert_close_to_stored(tau, _literal_torques(name))
+    np.testing.assert_allclose(tau[299], LITERAL_TAU_299[name], rtol=LITERAL_RTOL)
+
+
+def test_stored_torques_are_not_trivially_close():
+    # The tolerance must be able to fail: the two laws differ, and a 1e-6 change of one torque is seen.
+    smnn, nn = _literal_torques("smnn"), _literal_torques("nn")
+    with pytest.raises(AssertionError):
+        _assert_close_to_stored(nn, smnn)
+    nudged = smnn.copy()
+    nudged[150, 1] *= 1 + 1e-6
+    with pytest.raises(AssertionError):
+        _assert_close_to_stored(nudged, smnn)
 
 
 def test_practical_class_with_every_option_off_is_the_literal_law(two_link):
-    assert _digest(_open_loop_taus("smnn:custom", two_link)) == LITERAL_FINGERPRINTS["smnn"]
+    # Same process, so bit for bit: the practical class with every option off is the literal law.
+    np.testing.assert_array_equal(_open_loop_taus("smnn:custom", two_link), _open_loop_taus("smnn", two_link))
     closed = [
         run(Scenario(controller=name, case=2, seed=1, horizon=0.5, torque_limit=250.0)).tau
         for name in ("smnn", "smnn:custom")
