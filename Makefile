@@ -1,20 +1,34 @@
 # Quick start: `make demo` (the main job) and `make test` (the test suite).
-# Each creates .venv if missing and installs the package into it.
+# Each creates .venv if missing and installs the package into it, every package at the version
+# pinned in requirements.lock (`make lock` refreshes the lock from pyproject.toml's ranges).
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+LOCK := requirements.lock
+# The extras `make test` and `make demo` install (and `make lock` pins).
+EXTRAS := test dev
 OUT ?= out/paper
 
-.PHONY: demo test lint bench clean chromium
+.PHONY: demo test lint bench clean chromium lock
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
 
-$(STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q -e '.[test,dev]'
+# Exactly the locked set: every package, transitive ones and the build backend included, comes from
+# the lock; the project itself is installed on top without resolving anything (--no-deps), built by
+# the locked setuptools (--no-build-isolation); pip check fails if the lock misses a requirement.
+$(STAMP): pyproject.toml $(LOCK) | $(BIN)/python
+	$(BIN)/python -m pip install -q -r $(LOCK)
+	$(BIN)/python -m pip install -q --no-deps --no-build-isolation -e .
+	$(BIN)/python -m pip check
 	touch $(STAMP)
+
+# Re-resolve pyproject.toml's ranges (dependencies + EXTRAS) to the newest versions, for any platform.
+lock: | $(BIN)/python
+	$(BIN)/python -m pip install -q uv
+	$(BIN)/uv pip compile pyproject.toml $(addprefix --extra ,$(EXTRAS)) --universal \
+		--python-version 3.11 -q -o $(LOCK)
 
 demo: $(STAMP)
 	$(BIN)/smnn-pin paper --out $(OUT)
