@@ -99,3 +99,34 @@ class OptionalDependencyError(SmnnPinError):
 
 class ViewerError(SmnnPinError):
     """The meshcat viewer could not start, or a run cannot be animated."""
+
+
+class MotionFileError(ConfigurationError):
+    """A trajectory, waypoint or Cartesian file that cannot be used as it is.
+
+    Attributes:
+        path: The file.
+        reason: What is wrong with it (one line).
+    """
+
+    def __init__(self, path: str, reason: str):
+        self.path = path
+        self.reason = reason
+        super().__init__(f"{path}: {reason}")
+
+
+class UnreachableTargetError(SmnnPinError):
+    """An end-effector target that inverse kinematics cannot reach within the joint limits.
+
+    Attributes:
+        time: Time [s] of the target in the path.
+        distance: Remaining position distance [m] at the best configuration found.
+    """
+
+    def __init__(self, time: float, distance: float, detail: str = ""):
+        self.time = time
+        self.distance = distance
+        super().__init__(
+            f"End-effector target at t = {time:.4g} s is unreachable: {distance * 1e3:.3g} mm remain "
+            f"after inverse kinematics within the joint limits{detail}"
+        )

@@ -59,6 +59,17 @@ def chattering(tau: np.ndarray) -> np.ndarray:
     return np.abs(np.diff(tau, axis=0)).mean(axis=0)
 
 
+def end_effector_error(result: SimulationResult, t0: float, t1: float, closed: bool) -> dict[str, float]:
+    """For Cartesian paths (logs ``ee_position``, ``ee_target``): RMS and max position error [m]."""
+    if "ee_position" not in result.logs or "ee_target" not in result.logs:
+        return {}
+    mask = window(result.t, t0, t1, closed)
+    dist = np.linalg.norm(result.logs["ee_position"][mask] - result.logs["ee_target"][mask], axis=1)
+    if not dist.size:
+        return {"ee_rms_error": float("nan"), "ee_max_error": float("nan")}
+    return {"ee_rms_error": float(np.sqrt(np.mean(dist**2))), "ee_max_error": float(dist.max())}
+
+
 def compute_metrics(result: SimulationResult, boundaries: Sequence[float] | None = None) -> dict[str, Any]:
     """The metrics of ``metrics.json``.
 
@@ -67,7 +78,8 @@ def compute_metrics(result: SimulationResult, boundaries: Sequence[float] | None
         boundaries: Phase boundaries; default :func:`phase_boundaries`.
 
     Returns:
-        ``config``, ``phases`` (t0, t1, rms_error, max_abs_error per joint),
+        ``config``, ``phases`` (t0, t1, rms_error, max_abs_error per joint; for
+        Cartesian paths also ee_rms_error, ee_max_error [m]),
         ``rms_torque``, ``peak_torque``, ``chattering`` per joint, ``diverged``,
         ``divergence``, ``t_end``, ``events``, ``wall_time_s``, and the final
         controller signals (e.g. ``eps_final``) when logged.
@@ -82,6 +94,7 @@ def compute_metrics(result: SimulationResult, boundaries: Sequence[float] | None
                 "t1": t1,
                 "rms_error": rms_error(result, t0, t1, closed).tolist(),
                 "max_abs_error": max_abs_error(result, t0, t1, closed).tolist(),
+                **end_effector_error(result, t0, t1, closed),
             }
         )
     tau = result.tau

@@ -133,6 +133,25 @@ class Command:
         }
 
 
+def sample_grid(horizon: float, ts: float, substep: float) -> tuple[np.ndarray, int]:
+    """The sample times t_k = k ts, k = 0..round(horizon/ts), and the RK4 substeps per sample.
+
+    Raises:
+        ConfigurationError: Times not positive, or not integer multiples.
+    """
+    for name, val in (("horizon", horizon), ("ts", ts), ("substep", substep)):
+        if not (np.isfinite(val) and val > 0):
+            raise ConfigurationError(f"{name} must be > 0 [s], got {val}")
+    n_samples = int(round(horizon / ts))
+    n_sub = int(round(ts / substep))
+    if n_sub < 1 or abs(n_sub * substep - ts) > 1e-9 * ts:
+        raise ConfigurationError(f"ts = {ts} s must be an integer multiple of substep = {substep} s")
+    if abs(n_samples * ts - horizon) > 1e-9 * horizon:
+        raise ConfigurationError(f"horizon = {horizon} s must be an integer multiple of ts = {ts} s")
+    t = np.arange(n_samples + 1) * ts
+    return t, n_sub
+
+
 # ---------------------------------------------------------- reference model
 def _rk4_affine_step(wn: float, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """RK4 step of x' = A x + b u(t), x = (q_m, q_m'), as x+ = P x + g0 u0 + g1 u_half + g2 u1."""
@@ -188,16 +207,8 @@ class Reference:
         Raises:
             ConfigurationError: Times not positive, or not integer multiples.
         """
-        for name, val in (("horizon", horizon), ("ts", ts), ("substep", substep)):
-            if not (np.isfinite(val) and val > 0):
-                raise ConfigurationError(f"{name} must be > 0 [s], got {val}")
-        n_samples = int(round(horizon / ts))
-        n_sub = int(round(ts / substep))
-        if n_sub < 1 or abs(n_sub * substep - ts) > 1e-9 * ts:
-            raise ConfigurationError(f"ts = {ts} s must be an integer multiple of substep = {substep} s")
-        if abs(n_samples * ts - horizon) > 1e-9 * horizon:
-            raise ConfigurationError(f"horizon = {horizon} s must be an integer multiple of ts = {ts} s")
-        t = np.arange(n_samples + 1) * ts
+        t, n_sub = sample_grid(horizon, ts, substep)
+        n_samples = t.size - 1
         qd = self.command(t)
         if self.wn is None:
             dq = np.gradient(qd, ts, axis=0)

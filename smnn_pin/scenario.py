@@ -24,7 +24,8 @@ Two families:
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -49,7 +50,10 @@ class Scenario:
         robot: Robot name or URDF path (see :func:`~smnn_pin.robot.load_robot`).
         controller: Controller registry name (``ct``, ``pd``, ``smnn``, ``nn``, ...).
         controller_options: Keyword options of the controller (gains, seed, ...).
-        reference: ``sinusoid``, ``triangle`` or ``constant``.
+        reference: ``sinusoid``, ``triangle`` or ``constant``; or the path of a joint
+            trajectory file (``.csv``/``.npz``, see :class:`~smnn_pin.motion.JointTrajectory`);
+            or a motion object (:class:`~smnn_pin.motion.JointTrajectory`,
+            :class:`~smnn_pin.motion.Waypoints`, :class:`~smnn_pin.motion.CartesianPath`).
         case: 1 (no friction) or 2 (friction).
         horizon: Final time [s].
         ts: Controller period [s].
@@ -69,12 +73,16 @@ class Scenario:
         sensor: None (exact sensors) or the options of
             :class:`~smnn_pin.sensors.JointSensor` (encoder counts, velocity
             source, noise, low-pass); its seed defaults to ``seed``.
+        reference_model: Pass a file motion through the paper's reference model (wn); by
+            default a file motion is tracked as given (q_m = q_d).
+        end_effector: End-effector frame (payload, Cartesian paths); None: guessed.
+        lock_values: Positions of locked joints [rad] or [m]; others: home posture.
     """
 
     robot: str = PAPER_ROBOT
     controller: str = "ct"
     controller_options: dict[str, Any] = field(default_factory=dict)
-    reference: str = "sinusoid"
+    reference: Any = "sinusoid"
     case: int = 1
     horizon: float = 10.0
     ts: float = 1e-3
@@ -92,15 +100,15 @@ class Scenario:
     package_dirs: tuple[str, ...] = ()
     wn: float = 10.0
     sensor: dict[str, Any] | None = None
+    reference_model: bool = False
+    end_effector: str | None = None
+    lock_values: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         make_sensor(self.sensor, self.seed)  # checks the sensor spec
         if self.case not in (1, 2):
             raise ConfigurationError(f"case must be 1 (no friction) or 2 (friction), got {self.case}")
-        if self.reference not in ("sinusoid", "triangle", "constant"):
-            raise ConfigurationError(
-                f'Unknown reference "{self.reference}"; valid references: constant, sinusoid, triangle'
-            )
+        self.motion()  # checks the reference (reads a trajectory file)
         for name in ("payload_fraction", "disturbance_scale", "friction_scale"):
             val = getattr(self, name)
             if not (np.isfinite(val) and val >= 0):
@@ -117,12 +125,58 @@ class Scenario:
         """A copy with some fields changed."""
         return replace(self, **changes)
 
+    def motion(self) -> Any:
+        """The reference as a motion object, or None for the named shapes.
+
+        Raises:
+            ConfigurationError: Unknown reference name.
+            MotionFileError: A trajectory file that cannot be used.
+        """
+        from .motion import JointTrajectory
+
+        ref = self.reference
+        if isinstance(ref, str):
+            if ref in _SHAPE_NAMES:
+                return None
+            if ref.lower().endswith((".csv", ".npz")) or Path(ref).is_file():
+                return JointTrajectory.from_file(ref)
+            raise ConfigurationError(
+                f'Unknown reference "{ref}"; valid references: constant, sinusoid, triangle, '
+                "or a joint trajectory file (.csv or .npz)"
+            )
+        if not hasattr(ref, "bind") or not hasattr(ref, "to_dict"):
+            raise ConfigurationError(f"reference must be a name, a file path or a motion object, got {ref!r}")
+        return ref
+
     def to_dict(self) -> dict[str, Any]:
-        """Plain-data form, for result files."""
-        d = asdict(self)
+        """Plain-data form, for result files (a motion as its kind, file and sha256)."""
+        d = asdict(replace(self, reference="sinusoid"))
+        motion = self.motion()
+        d["reference"] = self.reference if motion is None else motion.to_dict()
         d["locked_joints"] = list(self.locked_joints)
         d["package_dirs"] = list(self.package_dirs)
         return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Scenario:
+        """The scenario of a :meth:`to_dict` (a motion's file is read again and its sha256 checked).
+
+        Raises:
+            ConfigurationError: An unknown field, or a bad value.
+        """
+        from .motion import motion_from_dict
+
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ConfigurationError(f"Unknown scenario field(s) {unknown}; fields are {sorted(names)}")
+        kw = dict(d)
+        for name in ("locked_joints", "package_dirs"):
+            if name in kw:
+                kw[name] = tuple(kw[name])
+        if isinstance(kw.get("reference"), dict):
+            kw["reference"] = motion_from_dict(kw["reference"])
+        return cls(**kw)
 
 
 @dataclass
@@ -136,6 +190,8 @@ class Built:
     controller: Controller
     rules: dict[str, Any]
 
+
+_SHAPE_NAMES = ("sinusoid", "triangle", "constant")
 
 #: Gripper joints of example-robot-data arms, locked by default (as in the zoo).
 _GRIPPERS: dict[str, tuple[str, ...]] = {
@@ -186,23 +242,36 @@ def build(scenario: Scenario, robot: Robot | None = None) -> Built:
     if robot is not None:
         nominal = robot.copy()
     else:
-        nominal = load_robot(scenario.robot, locked_joints=locked, package_dirs=scenario.package_dirs)
+        nominal = load_robot(
+            scenario.robot,
+            locked_joints=locked,
+            lock_values=scenario.lock_values,
+            package_dirs=scenario.package_dirs,
+            end_effector=scenario.end_effector,
+        )
     nv = nominal.nv
     rules: dict[str, Any] = {}
+    motion = scenario.motion()
     if scenario.is_paper:
         amp = 1.0 if scenario.amplitude is None else scenario.amplitude
-        reference = Reference(Command(scenario.reference, np.full(nv, amp), np.zeros(nv)), wn=scenario.wn)
         payload_mass = 1.0 if scenario.payload_mass is None else scenario.payload_mass
+        if motion is None:
+            reference = Reference(Command(scenario.reference, np.full(nv, amp), np.zeros(nv)), wn=scenario.wn)
+        else:
+            reference = bind_motion(motion, nominal, scenario, payload_mass)
         dist_amp = np.full(nv, 5.0)
         friction = Friction.paper_case2(nv)
         rules["family"] = "paper"
     else:
         amp = 0.5 if scenario.amplitude is None else scenario.amplitude
-        reference = generic_reference(nominal, scenario.reference, amp, scenario.wn)
         mass = nominal.total_mass()
         payload_mass = (
             scenario.payload_fraction * mass if scenario.payload_mass is None else scenario.payload_mass
         )
+        if motion is None:
+            reference = generic_reference(nominal, scenario.reference, amp, scenario.wn)
+        else:
+            reference = bind_motion(motion, nominal, scenario, payload_mass)
         g = gravity_scale(nominal, reference)
         dist_amp = 0.1 * g
         friction = Friction.create(nv, 0.23 * g, 0.01 * g)
@@ -228,6 +297,22 @@ def build(scenario: Scenario, robot: Robot | None = None) -> Built:
     return Built(scenario, nominal, plant, reference, controller, rules)
 
 
+def bind_motion(motion: Any, robot: Robot, scenario: Scenario, payload_mass: float) -> Reference:
+    """A motion's reference on the nominal robot (waypoints re-timed under the torque limit)."""
+    from .motion import Waypoints
+
+    wn = scenario.wn if scenario.reference_model else None
+    if isinstance(motion, Waypoints) and scenario.torque_limit is not None:
+        limit = scenario.torque_limit
+        limit = robot.effort_limit if isinstance(limit, str) and limit == "urdf" else limit
+        limit = np.broadcast_to(np.asarray(limit, dtype=float), (robot.nv,))
+        payload = payload_mass if scenario.payload_time is not None else 0.0
+        reference: Reference = motion.bind(robot, wn=wn, torque_limit=limit, payload_mass=payload)
+        return reference
+    bound: Reference = motion.bind(robot, wn=wn)
+    return bound
+
+
 def _with_seed(scenario: Scenario, options: dict[str, Any]) -> dict[str, Any]:
     """Pass the scenario's seed to controllers that take one (``uses_seed = True``)."""
     from .controllers import REGISTRY
@@ -249,17 +334,21 @@ def run(scenario: Scenario, *, raise_on_divergence: bool = False, sensor: Any = 
     Returns:
         The result, its ``config`` holding the scenario and the scaling rules.
     """
+    from .records import recorded_scenario, robot_record, versions
+
     built = build(scenario)
     if sensor is None and scenario.sensor is not None:
         sensor = make_sensor(scenario.sensor, scenario.seed)
     extra = {
-        "scenario": scenario.to_dict(),
+        "scenario": recorded_scenario(scenario, built.robot),
+        "model": robot_record(built.robot),
+        "versions": versions(),
         "rules": built.rules,
         "case": scenario.case,
         "seed": scenario.seed,
     }
     try:
-        return simulate(
+        result = simulate(
             built.plant,
             built.controller,
             built.reference,
@@ -272,4 +361,23 @@ def run(scenario: Scenario, *, raise_on_divergence: bool = False, sensor: Any = 
     except SimulationDiverged as err:
         if raise_on_divergence or err.result is None:
             raise
-        return err.result  # type: ignore[no-any-return]
+        result = err.result
+    return end_effector_logs(result, built)
+
+
+def end_effector_logs(result: SimulationResult, built: Built) -> SimulationResult:
+    """For a Cartesian path: add ``ee_position`` (forward kinematics of q) and ``ee_target`` logs [m]."""
+    from dataclasses import replace as replace_result
+
+    ref = built.reference
+    target = getattr(ref, "ee_target", None)
+    if target is None:
+        return result
+    robot = built.robot
+    frame = getattr(ref, "ee_frame", None) or robot.end_effector
+    pos = np.full((result.t.size, 3), np.nan)
+    for k, q in enumerate(result.q):
+        if np.all(np.isfinite(q)):
+            pos[k] = robot.frame_position(q, frame)
+    logs = {**result.logs, "ee_position": pos, "ee_target": np.asarray(target(result.t), dtype=float)}
+    return replace_result(result, logs=logs)
