@@ -22,6 +22,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "smnn_pin.viz_cli",
     "smnn_pin.studies.sweep",
     "smnn_pin.studies.zoo",
+    "smnn_pin.rerun_cli",
 )
 
 
@@ -60,7 +61,12 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
         choices=["practical"],
         help="named SMNN preset (overrides --controller): practical = smnn:practical",
     )
-    p.add_argument("--reference", default="sinusoid", choices=["sinusoid", "triangle", "constant"])
+    p.add_argument(
+        "--reference",
+        default="sinusoid",
+        help="sinusoid, triangle, constant, or a joint trajectory FILE.csv (t,<joint>,...) or FILE.npz "
+        "(t, q), tracked as given unless --reference-model (default: sinusoid)",
+    )
     p.add_argument("--case", type=int, default=1, choices=[1, 2], help="1: no friction, 2: friction")
     p.add_argument("--horizon", type=float, default=10.0, help="final time [s]")
     p.add_argument("--ts", type=float, default=1e-3, help="controller period [s]")
@@ -99,6 +105,59 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
         default=[],
         help="folder that package:// mesh URIs resolve against (repeatable)",
     )
+    add_motion_arguments(p)
+
+
+def add_motion_arguments(p: argparse.ArgumentParser) -> None:
+    """The flags of the user's own motion (waypoints, Cartesian paths), see docs/tutorials/own-motion.md."""
+    p.add_argument(
+        "--waypoints",
+        metavar="FILE.csv",
+        default=None,
+        help="joint waypoints (header: joint names, optional t): ruckig, stopping at each one",
+    )
+    p.add_argument(
+        "--max-acc",
+        type=parse_floats,
+        default=None,
+        help="waypoints: acceleration limit(s) [rad/s^2] (default: 2 x the URDF velocity limit)",
+    )
+    p.add_argument(
+        "--max-jerk",
+        type=parse_floats,
+        default=None,
+        help="waypoints: jerk limit(s) [rad/s^3] (default: 10 x the acceleration limit)",
+    )
+    p.add_argument(
+        "--cartesian",
+        metavar="FILE.csv",
+        default=None,
+        help="end-effector path t,x,y,z[,qw,qx,qy,qz] [s, m] in the world frame, solved by IK",
+    )
+    p.add_argument("--ee-frame", default=None, help="end-effector frame (default: guessed from the URDF)")
+    p.add_argument(
+        "--reference-model",
+        action="store_true",
+        help="pass a file motion through the paper's reference model (default: tracked as given)",
+    )
+
+
+def motion_from_args(args: argparse.Namespace) -> Any:
+    """The scenario's reference from the flags: a name, a trajectory file or a motion object."""
+    from .exceptions import ConfigurationError
+    from .motion import CartesianPath, Waypoints
+
+    waypoints = getattr(args, "waypoints", None)
+    cartesian = getattr(args, "cartesian", None)
+    if waypoints and cartesian:
+        raise ConfigurationError("Give one of --waypoints and --cartesian, not both")
+    if (waypoints or cartesian) and args.reference != "sinusoid":
+        raise ConfigurationError("Give one of --reference, --waypoints and --cartesian")
+    if waypoints:
+        return Waypoints.from_csv(waypoints, max_acc=args.max_acc, max_jerk=args.max_jerk)
+    if cartesian:
+        return CartesianPath.from_csv(cartesian, frame=args.ee_frame)
+    return args.reference
 
 
 def controller_options(args: argparse.Namespace) -> dict[str, Any]:
@@ -123,7 +182,7 @@ def scenario_from_args(args: argparse.Namespace) -> Any:
         robot=args.robot,
         controller=args.controller if getattr(args, "preset", None) is None else f"smnn:{args.preset}",
         controller_options=controller_options(args),
-        reference=args.reference,
+        reference=motion_from_args(args),
         case=args.case,
         horizon=args.horizon,
         ts=args.ts,
@@ -136,6 +195,8 @@ def scenario_from_args(args: argparse.Namespace) -> Any:
         torque_limit=args.torque_limit,
         locked_joints=tuple(args.lock),
         package_dirs=tuple(args.package_dir),
+        reference_model=getattr(args, "reference_model", False),
+        end_effector=getattr(args, "ee_frame", None),
     )
 
 
@@ -191,7 +252,13 @@ def build_parser() -> argparse.ArgumentParser:
         default="none",
         help="after the run: play it in meshcat on 127.0.0.1, or write OUT/animation.html",
     )
-    p.set_defaults(func=cmd_run)
+    p.add_argument(
+        "--scenario",
+        metavar="FILE.toml",
+        default=None,
+        help="take the run flags from a TOML file (keys: flag names); flags given here override it",
+    )
+    p.set_defaults(func=cmd_run, run_parser=p)
     for name in COMMAND_MODULES:
         importlib.import_module(name).add_cli(sub)
     return parser
@@ -202,6 +269,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        if getattr(args, "scenario", None):
+            from .scenario_file import apply_scenario_file
+
+            apply_scenario_file(args.run_parser, args.scenario)
+            args = parser.parse_args(argv)
         return int(args.func(args))
     except SmnnPinError as err:
         print(f"smnn-pin: error: {err}", file=sys.stderr)

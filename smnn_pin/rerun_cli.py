@@ -1,0 +1,45 @@
+"""``smnn-pin rerun DIR/metrics.json [--out DIR2]``: run a recorded run again and compare."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+
+def add_cli(subparsers: Any) -> None:
+    """Add ``rerun`` to the ``smnn-pin`` subcommands."""
+    p = subparsers.add_parser(
+        "rerun",
+        help="run a recorded run again from its metrics.json and compare the metrics",
+        description="Rebuild the scenario and the model recorded in a run's metrics.json (the URDF and "
+        "any motion file are checked against their recorded sha256), run it again, write the files to "
+        "--out and print the largest difference from the recorded metrics (0 on the same machine).",
+    )
+    p.add_argument("metrics", help="a run's metrics.json, or its folder")
+    p.add_argument("--out", default=None, help="output folder (default: DIR/rerun)")
+    p.set_defaults(func=cmd_rerun)
+
+
+def cmd_rerun(args: argparse.Namespace) -> int:
+    """Re-run, save, and report the difference of the metrics."""
+    from .cli import format_summary
+    from .records import compare_metrics, read_config, rerun
+    from .results import save_result
+
+    path = Path(args.metrics)
+    path = path / "metrics.json" if path.is_dir() else path
+    read_config(path)  # a clear error before any work
+    old = json.loads(path.read_text())
+    result = rerun(path)
+    out = Path(args.out) if args.out else path.parent / "rerun"
+    metrics = save_result(result, out)
+    print(format_summary(metrics))
+    print(f"wrote {out / 'metrics.json'} and {out / 'trajectory.npz'}")
+    diff = compare_metrics(old, json.loads((out / "metrics.json").read_text()))
+    if diff == 0.0:
+        print("metrics equal to the recorded ones")
+    else:
+        print(f"largest difference from the recorded metrics: {diff:.3g} (another machine or versions?)")
+    return 1 if result.diverged else 0
