@@ -1,0 +1,255 @@
+"""The user's own motion: joint trajectories from files, waypoints (ruckig, toppra), Cartesian paths (IK)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from smnn_pin.cli import main
+from smnn_pin.exceptions import MotionFileError, UnreachableTargetError
+from smnn_pin.motion import CartesianPath, JointTrajectory, Waypoints
+from smnn_pin.robot import Payload, load_robot
+from smnn_pin.scenario import Scenario, run
+
+QUIET = {"payload_time": None, "disturbance_time": None}
+
+
+def write_csv(path, header, rows):
+    path.write_text(
+        ",".join(header) + "\n" + "\n".join(",".join(repr(float(v)) for v in row) for row in rows) + "\n"
+    )
+    return path
+
+
+def smooth(t, t_end):
+    """Quintic 0 -> 1 on [0, t_end], at rest at both ends."""
+    s = np.clip(t / t_end, 0.0, 1.0)
+    return 10 * s**3 - 15 * s**4 + 6 * s**5
+
+
+# ------------------------------------------------------------ joint trajectories
+def ur5_file(tmp_path, t_end=1.5):
+    t = np.linspace(0.0, t_end, 31)
+    elbow = 0.6 * np.sin(np.pi * t / t_end) ** 2
+    pan = 0.4 * smooth(t, t_end)
+    # A subset of the joints, not in model order.
+    return write_csv(tmp_path / "ur5.csv", ["t", "elbow_joint", "shoulder_pan_joint"], zip(t, elbow, pan)), (
+        t,
+        elbow,
+        pan,
+    )
+
+
+def test_csv_trajectory_on_ur5_is_tracked_to_the_zoh_error(tmp_path):
+    path, (t_file, elbow, pan) = ur5_file(tmp_path)
+    errors = {}
+    for ts in (1e-3, 5e-4):
+        result = run(Scenario(robot="ur5", reference=str(path), horizon=2.0, ts=ts, **QUIET))
+        errors[ts] = np.abs(result.e).max()
+        # Tracked as given: q_m = q_d; the joints the file omits hold home (UR5 home = 0).
+        np.testing.assert_array_equal(result.qm, result.qd)
+        assert np.all(result.qd[:, [1, 3, 4, 5]] == 0.0)
+        # After the file's last time (1.5 s) every joint holds its last value, at rest.
+        after = result.t > 1.5
+        held = result.qd[after][:, [2, 0]]
+        np.testing.assert_allclose(held, np.broadcast_to([elbow[-1], pan[-1]], held.shape), atol=1e-12)
+        assert np.all(result.dqm[after] == 0.0)
+        # At the file's times the spline goes through the file's values.
+        on_knots = np.isin(np.round(result.t, 9), np.round(t_file, 9))
+        np.testing.assert_allclose(
+            result.qd[on_knots][:, 2], elbow[np.isin(np.round(t_file, 9), np.round(result.t, 9))], atol=1e-12
+        )
+    # The exact-model CT error is the ZOH error: first order in Ts, and small.
+    assert errors[1e-3] < 2e-3
+    assert 1.6 < errors[1e-3] / errors[5e-4] < 2.4
+    # With the reference model the robot lags the file (what the default avoids).
+    lagged = run(Scenario(robot="ur5", reference=str(path), horizon=2.0, reference_model=True, **QUIET))
+    assert np.abs(lagged.q[:, 2] - lagged.qd[:, 2]).max() > 50 * errors[1e-3]
+
+
+def two_joint_urdf(write_urdf):
+    inertial = (
+        "<inertial><origin xyz='0.25 0 0'/><mass value='{m}'/>"
+        "<inertia ixx='0.01' ixy='0' ixz='0' iyy='0.01' iyz='0' izz='0.01'/></inertial>"
+    )
+    limit = "<limit lower='-2' upper='2' effort='50' velocity='3'/>"
+    text = (
+        "<?xml version='1.0'?><robot name='arm2'><link name='base'/>"
+        f"<link name='l1'>{inertial.format(m=2.0)}</link><link name='l2'>{inertial.format(m=1.0)}</link>"
+        "<link name='tip'/>"
+        "<joint name='a' type='revolute'><parent link='base'/><child link='l1'/>"
+        f"<axis xyz='0 1 0'/>{limit}</joint>"
+        "<joint name='b' type='revolute'><parent link='l1'/><child link='l2'/><origin xyz='0.5 0 0'/>"
+        f"<axis xyz='0 1 0'/>{limit}</joint>"
+        "<joint name='tip_joint' type='fixed'><parent link='l2'/><child link='tip'/>"
+        "<origin xyz='0.5 0 0'/></joint>"
+        "</robot>"
+    )
+    return write_urdf("arm2", text)
+
+
+def test_csv_and_npz_on_a_urdf_written_by_the_test(tmp_path, write_urdf):
+    urdf = two_joint_urdf(write_urdf)
+    t = np.linspace(0.0, 1.0, 11)
+    q = np.column_stack([0.5 * smooth(t, 1.0), -0.8 * np.sin(np.pi * t) ** 2])
+    csv_path = write_csv(tmp_path / "arm2.csv", ["t", "b", "a"], zip(t, q[:, 1], q[:, 0]))
+    npz_path = tmp_path / "arm2.npz"
+    np.savez(npz_path, t=t, q=q)
+    from_csv = run(Scenario(robot=str(urdf), reference=str(csv_path), horizon=1.5, **QUIET))
+    from_npz = run(Scenario(robot=str(urdf), reference=str(npz_path), horizon=1.5, **QUIET))
+    np.testing.assert_array_equal(from_csv.qd, from_npz.qd)
+    assert np.abs(from_csv.e).max() < 2e-3
+    k = np.searchsorted(from_csv.t, 0.5)
+    np.testing.assert_allclose(from_csv.qd[k], q[5], atol=1e-12)
+    assert from_csv.config["reference"]["kind"] == "joint_trajectory"
+
+
+# --------------------------------------------------------------------- waypoints
+NAMES = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint")
+POINTS = np.array([[0.0, -1.2, 1.5], [1.0, -0.6, 0.5], [0.0, -1.2, 1.5]])
+
+
+def test_waypoints_reached_within_velocity_acceleration_and_jerk_limits(ur5):
+    acc, jerk = 4.0, 40.0
+    ref = Waypoints(POINTS, NAMES, max_acc=acc, max_jerk=jerk).bind(ur5)
+    ts = 1e-3
+    traj = ref.trajectory(4.0, ts, 1e-4)
+    cols = [0, 1, 2]
+    # It reaches each waypoint, at rest (within one sample of the stop).
+    for w in POINTS:
+        k = np.argmin(np.abs(traj.qd[:, cols] - w).max(axis=1))
+        assert np.abs(traj.qd[k, cols] - w).max() < 1e-4
+        assert np.abs(traj.dqm[k]).max() < 0.05
+    np.testing.assert_allclose(traj.qd[-1, cols], POINTS[-1], atol=1e-12)
+    assert np.all(np.abs(traj.dqm) <= ur5.velocity_limit * (1 + 1e-9))
+    assert np.all(np.abs(traj.ddqm) <= acc * (1 + 1e-9))
+    assert np.abs(traj.ddqm).max() > 0.95 * acc  # the limit is active, not just respected
+    assert np.all(np.abs(np.diff(traj.ddqm, axis=0)) / ts <= jerk * (1 + 1e-6))
+    # q' and q'' are those of the positions (the derivative of the samples).
+    np.testing.assert_allclose(np.gradient(traj.qd, ts, axis=0)[1:-1], traj.dqm[1:-1], atol=5e-3)
+
+
+def test_waypoint_arrival_times(ur5):
+    times = np.array([0.0, 2.0, 3.5])
+    ref = Waypoints(POINTS, NAMES, t=times).bind(ur5)
+    traj = ref.trajectory(4.0, 1e-3, 1e-4)
+    for tk, w in zip(times, POINTS):
+        np.testing.assert_allclose(traj.qd[round(tk / 1e-3), :3], w, atol=1e-9)
+    with pytest.raises(MotionFileError, match="cannot be reached in time"):
+        Waypoints(POINTS, NAMES, t=[0.0, 0.05, 0.1]).bind(ur5)
+
+
+def test_waypoint_outside_the_joint_limits(tmp_path, write_urdf):
+    urdf = two_joint_urdf(write_urdf)
+    path = write_csv(tmp_path / "w.csv", ["a", "b"], [[0.0, 0.0], [2.5, 0.0]])
+    with pytest.raises(MotionFileError, match=r"waypoint 2: joint a = 2.5 is outside its limits \[-2, 2\]"):
+        run(Scenario(robot=str(urdf), reference=Waypoints.from_csv(path), horizon=1.0, **QUIET))
+
+
+def test_torque_limit_retiming_keeps_nominal_inverse_dynamics_within_it(ur5):
+    limit = np.array([150.0, 80.0, 60.0, 28.0, 28.0, 28.0])
+    mass = 0.1 * ur5.total_mass()
+    fast = Waypoints(POINTS, NAMES, max_acc=20.0, max_jerk=400.0)
+    # The test's own nominal model with the payload, and its own RNEA.
+    model = load_robot("ur5")
+    model.set_payload(Payload(mass, model.end_effector))
+
+    def peak(ref):
+        tr = ref.trajectory(3.0, 1e-3, 1e-4)
+        tau = [pin.rnea(model.model, model.data, q, v, a) for q, v, a in zip(tr.qm, tr.dqm, tr.ddqm)]
+        return np.abs(np.array(tau)).max(axis=0)
+
+    assert np.any(peak(fast.bind(ur5)) > limit)  # without re-timing it needs more than the limit
+    retimed = fast.bind(ur5, torque_limit=limit, payload_mass=mass)
+    assert np.all(peak(retimed) <= limit)
+    assert retimed.source["retiming"] == {"by": "toppra", "torque_margin": 0.1, "payload_mass": mass}
+
+
+# --------------------------------------------------------------------- Cartesian
+def circle_file(tmp_path, center, radius=0.05, t_end=2.0):
+    t = np.linspace(0.0, t_end, 101)
+    phi = 2 * np.pi * smooth(t, t_end)
+    pos = center + radius * np.column_stack([np.cos(phi) - 1.0, np.sin(phi), np.zeros_like(phi)])
+    return write_csv(tmp_path / "circle.csv", ["t", "x", "y", "z"], np.column_stack([t, pos]))
+
+
+def test_cartesian_circle_on_ur5_under_ct(tmp_path, ur5):
+    home_ee = ur5.frame_position(ur5.q_home)
+    path = circle_file(tmp_path, home_ee)
+    result = run(Scenario(robot="ur5", reference=CartesianPath.from_csv(path), horizon=2.5, **QUIET))
+    # The test's own forward kinematics and its own circle.
+    robot = load_robot("ur5")
+    fid = robot.model.getFrameId("tool0")
+    ee = []
+    for q in result.q:
+        pin.framesForwardKinematics(robot.model, robot.data, q)
+        ee.append(robot.data.oMf[fid].translation.copy())
+    phi = 2 * np.pi * smooth(result.t, 2.0)
+    target = home_ee + 0.05 * np.column_stack([np.cos(phi) - 1.0, np.sin(phi), np.zeros_like(phi)])
+    dist = np.linalg.norm(np.array(ee) - target, axis=1)
+    assert np.sqrt(np.mean(dist**2)) <= 2e-3
+    assert np.ptp(np.array(ee)[:, 1]) > 0.09  # it did go round the 10 cm wide circle
+    from smnn_pin.metrics import compute_metrics
+
+    phase = compute_metrics(result)["phases"][0]
+    assert phase["ee_rms_error"] == pytest.approx(np.sqrt(np.mean(dist**2)), rel=1e-3, abs=1e-6)
+
+
+def test_unreachable_cartesian_point_gives_its_time_and_distance(tmp_path, ur5, capsys):
+    far = ur5.frame_position(ur5.q_home) + np.array([2.0, 0.0, 0.0])
+    rows = [[0.0, *ur5.frame_position(ur5.q_home)], [1.0, *far]]
+    path = write_csv(tmp_path / "far.csv", ["t", "x", "y", "z"], rows)
+    with pytest.raises(UnreachableTargetError) as info:
+        CartesianPath.from_csv(path).bind(ur5)
+    assert 0.0 < info.value.time <= 1.0 and info.value.distance > 0.01
+    assert (
+        main(["run", "--robot", "ur5", "--cartesian", str(path), "--horizon", "1", "--out", str(tmp_path)])
+        == 2
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unreachable" in err[0] and "t = " in err[0] and "mm remain" in err[0]
+
+
+# --------------------------------------------------------------------- bad files
+@pytest.mark.parametrize(
+    "flag, header, rows, message",
+    [
+        ("--cartesian", ["t", "x", "y"], [[0, 0.1, 0.2], [1, 0.1, 0.2]], "misses the column(s) ['z']"),
+        ("--reference", ["t", "bogus"], [[0, 0.1], [1, 0.2]], "unknown joint name(s) ['bogus']"),
+        (
+            "--waypoints",
+            ["shoulder_pan_joint", "bogus"],
+            [[0, 0.1], [1, 0.2]],
+            "unknown joint name(s) ['bogus']",
+        ),
+        ("--reference", ["t", "elbow_joint"], [[0, 0.1], [1, 0.2], [1, 0.3]], "not strictly increasing"),
+        ("--reference", ["t", "elbow_joint"], [[0, 0.1], [1, float("nan")]], "is not finite"),
+        ("--reference", ["t"], [[0], [1]], "no joint column"),
+    ],
+)
+def test_bad_files_are_one_line_errors_with_exit_2(tmp_path, capsys, flag, header, rows, message):
+    path = write_csv(tmp_path / "bad.csv", header, rows)
+    code = main(["run", "--robot", "ur5", flag, str(path), "--horizon", "1", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1 and message in err[0] and str(path) in err[0]
+
+
+@pytest.mark.parametrize("content", [b"\x89PNG\r\n\x1a\n\x00\x00\xff\xfe", b"just some words\n"])
+def test_a_file_that_is_not_csv(tmp_path, capsys, content):
+    path = tmp_path / "notes.csv"
+    path.write_bytes(content)
+    assert main(["run", "--robot", "ur5", "--reference", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(path) in err[0]
+    with pytest.raises(MotionFileError):
+        JointTrajectory.from_csv(path)
+
+
+def test_missing_file_and_not_an_npz(tmp_path):
+    with pytest.raises(MotionFileError, match="does not exist"):
+        Scenario(robot="ur5", reference=str(tmp_path / "absent.csv"))
+    (tmp_path / "x.npz").write_text("not a zip")
+    with pytest.raises(MotionFileError, match="not a readable .npz"):
+        JointTrajectory.from_file(tmp_path / "x.npz")
