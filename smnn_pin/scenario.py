@@ -239,7 +239,7 @@ def build(scenario: Scenario, robot: Robot | None = None) -> Built:
             Sweeps pass it to load a robot once for many scenarios.
     """
     locked = scenario.locked_joints or default_locked_joints(scenario.robot)
-    if robot is not None:
+    if robot is not None and _is_scenario_robot(robot, scenario):
         nominal = robot.copy()
     else:
         nominal = load_robot(
@@ -295,6 +295,16 @@ def build(scenario: Scenario, robot: Robot | None = None) -> Built:
     options = dict(scenario.controller_options)
     controller = make_controller(scenario.controller, nominal, **_with_seed(scenario, options))
     return Built(scenario, nominal, plant, reference, controller, rules)
+
+
+def _is_scenario_robot(robot: Robot, scenario: Scenario) -> bool:
+    """Whether a preloaded robot has the scenario's end effector and lock values (caches ignore them)."""
+    from .records import locked_values
+
+    if scenario.end_effector is not None and robot.end_effector != scenario.end_effector:
+        return False
+    values = locked_values(robot)
+    return all(values.get(name) == float(v) for name, v in scenario.lock_values.items())
 
 
 def bind_motion(motion: Any, robot: Robot, scenario: Scenario, payload_mass: float) -> Reference:

@@ -253,3 +253,21 @@ def test_missing_file_and_not_an_npz(tmp_path):
     (tmp_path / "x.npz").write_text("not a zip")
     with pytest.raises(MotionFileError, match="not a readable .npz"):
         JointTrajectory.from_file(tmp_path / "x.npz")
+
+
+def test_a_sweep_axis_over_reference_files(tmp_path):
+    from smnn_pin import Sweep, run_sweep
+
+    small = tmp_path / "small.csv"
+    big = tmp_path / "big.csv"
+    small.write_text("t,elbow_joint\n0,0\n0.5,0.1\n1,0\n")
+    big.write_text("t,elbow_joint\n0,0\n0.5,0.8\n1,0\n")
+    base = Scenario(robot="ur5", controller="ct", horizon=1.0, **QUIET)
+    result = run_sweep(Sweep(base, {"reference": (str(small), str(big))}), workers=1, progress=False)
+    rows = result.rows
+    assert [r["reference"] for r in rows] == [str(small), str(big)]
+    # Each row is the run of its file (the same as a single run of it), and the two differ.
+    for row, path in zip(rows, (small, big)):
+        alone = run(base.with_(reference=str(path)))
+        assert row["rms_tau_j2"] == pytest.approx(np.sqrt(np.mean(alone.tau[:, 2] ** 2)), rel=1e-9)
+    assert abs(rows[1]["rms_tau_j2"] - rows[0]["rms_tau_j2"]) > 0.01

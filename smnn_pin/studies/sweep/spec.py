@@ -62,7 +62,9 @@ AXES: dict[str, AxisSpec] = {
         "disturbance_time", "float", "when the disturbance starts [s]", "disturbance time [s]"
     ),
     "case": AxisSpec("case", "int", "1 (no friction) or 2 (friction)", "case"),
-    "reference": AxisSpec("reference", "str", "sinusoid, triangle or constant"),
+    "reference": AxisSpec(
+        "reference", "str", "sinusoid, triangle, constant or joint trajectory files (.csv/.npz)"
+    ),
     "robot": AxisSpec("robot", "str", "robot names or URDF paths"),
     "amplitude": AxisSpec("amplitude", "float", "reference amplitude [rad]", "reference amplitude [rad]"),
     "ts": AxisSpec("ts", "float", "controller period [s]", "Ts [s]"),
