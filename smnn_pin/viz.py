@@ -5,7 +5,9 @@ geometry (no collision meshes) at the measured q, and a second one draws a
 translucent "ghost" at the reference q_m (its meshes sent as compact triangle
 buffers rather than a second copy of the mesh files). Two lines trace the end
 effector's actual and reference paths; a sphere at the payload's frame appears
-when the payload event happens.
+when the payload event happens. For the user's own motion: a Cartesian path is
+drawn as a blue line with its current target as a small frame (triad), and
+waypoints as pale ghosts of the robot at each waypoint.
 
 * Recorded: :func:`export_html` writes one self-contained HTML file (meshcat's
   viewer, the meshes and a meshcat animation of the run) that plays in a
@@ -33,6 +35,14 @@ from .simulate import SimulationResult
 ROBOT_NODE = "robot"
 GHOST_NODE = "reference"
 PAYLOAD_NODE = "payload"
+TARGET_NODE = "target"
+WAYPOINT_NODE = "waypoints"
+#: Cartesian path colour (0xRRGGBB), waypoint ghosts RGBA, size of the target frame [m].
+TARGET_COLOR = 0x1F77B4
+WAYPOINT_RGBA = (0.35, 0.45, 0.95, 0.18)
+TARGET_FRAME_SCALE = 0.05
+#: At most this many waypoint ghosts are drawn.
+MAX_WAYPOINT_GHOSTS = 12
 TRACE_NODE = "traces"
 #: Colours: ghost RGBA, traces as 0xRRGGBB, payload RGBA.
 GHOST_RGBA = (0.25, 0.8, 0.35, 0.3)
@@ -56,6 +66,15 @@ def robot_for(result: SimulationResult) -> Robot:
     """
     from .scenario import default_locked_joints
 
+    model = result.config.get("model")
+    named = (result.config.get("scenario") or {}).get("robot") or result.config.get("robot")
+    if isinstance(model, dict) and str(model.get("source")) in (str(named), f"example-robot-data:{named}"):
+        from .records import rebuild_robot
+
+        robot = rebuild_robot(result.config["model"])
+        if result.q.shape[1] != robot.nq:
+            raise ShapeError(f"q of a run on {robot.name}", (len(result.t), robot.nq), result.q.shape)
+        return robot
     scenario = result.config.get("scenario") or {}
     spec = scenario.get("robot") or result.config.get("robot")
     if not spec:
@@ -126,6 +145,9 @@ class RunScene:
         reference = self._frame_path(self.qm[dense], robot.end_effector)
         self._add_trace("actual", actual, ACTUAL_COLOR)
         self._add_trace("reference", reference, REFERENCE_COLOR)
+        self.ee_target = self._add_motion_markers(result, finite, dense)
+        if self.ee_target is not None:
+            reference = np.vstack([reference, self.ee_target[dense]])
         reach = max(float(np.linalg.norm(np.vstack([actual, reference]), axis=1).max()), 0.1)
         self._payloads = payload_schedule(result)
         self._payload_shown: bool | None = None
@@ -141,6 +163,28 @@ class RunScene:
             pin.framesForwardKinematics(self.robot.model, self.data, q)
             path[i] = self.data.oMf[fid].translation
         return path
+
+    def _add_motion_markers(self, result: SimulationResult, finite: np.ndarray, dense: np.ndarray) -> Any:
+        """The Cartesian path and its target frame, and waypoint ghosts; returns the targets or None."""
+        mg = import_meshcat().geometry
+        source = result.config.get("reference") or {}
+        points = source.get("points") if isinstance(source, dict) else None
+        if source.get("kind") == "waypoints" and points:
+            from pinocchio.visualize import MeshcatVisualizer
+
+            visuals = _compact(self.robot.visual_model())
+            for i, theta in enumerate(points[:MAX_WAYPOINT_GHOSTS]):
+                ghost = MeshcatVisualizer(self.robot.model, None, visuals)
+                ghost.initViewer(viewer=self.viewer)
+                ghost.loadViewerModel(f"{WAYPOINT_NODE}/{i}", visual_color=list(WAYPOINT_RGBA))
+                ghost.display(self.robot.coords_to_config(np.asarray(theta, dtype=float)))
+        target = result.logs.get("ee_target")
+        if target is None:
+            return None
+        target = np.asarray(target)[finite]
+        self._add_trace("target", target[dense], TARGET_COLOR)
+        self.viewer[TARGET_NODE].set_object(mg.triad(TARGET_FRAME_SCALE))
+        return target
 
     def _joint_points(self, indices: np.ndarray) -> np.ndarray:
         points = [np.zeros(3)]
@@ -199,6 +243,10 @@ class RunScene:
         for viz, q in ((self.robot_viz, self.q[k]), (self.ghost_viz, self.qm[k])):
             viz.viewer = target
             viz.display(q)
+        if self.ee_target is not None:
+            frame = np.eye(4)
+            frame[:3, 3] = self.ee_target[k]
+            target[TARGET_NODE].set_transform(frame)
         payload = self.payload_at(float(self.t[k]))
         node = target[PAYLOAD_NODE]
         if payload is not None:

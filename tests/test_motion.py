@@ -271,3 +271,40 @@ def test_a_sweep_axis_over_reference_files(tmp_path):
         alone = run(base.with_(reference=str(path)))
         assert row["rms_tau_j2"] == pytest.approx(np.sqrt(np.mean(alone.tau[:, 2] ** 2)), rel=1e-9)
     assert abs(rows[1]["rms_tau_j2"] - rows[0]["rms_tau_j2"]) > 0.01
+
+
+# --------------------------------------------------------------------- meshcat
+def test_meshcat_draws_the_cartesian_target_and_waypoint_ghosts(tmp_path, monkeypatch):
+    from smnn_pin.meshcat_server import MeshcatServer
+    from smnn_pin.viz import TARGET_NODE, WAYPOINT_NODE, RunScene
+
+    t = np.linspace(0.0, 1.0, 51)
+    phi = 2 * np.pi * smooth(t, 1.0)
+    rows = np.column_stack([t, 2.0 - 0.05 * (1 - np.cos(phi)), 0 * t, 0.05 * np.sin(phi)])
+    path = write_csv(tmp_path / "c.csv", ["t", "x", "y", "z"], rows)
+    result = run(Scenario(reference=CartesianPath.from_csv(path), horizon=1.0, **QUIET))
+    with MeshcatServer() as server:
+        anim = RunScene(server.visualizer, result).animation(fps=20)
+    clips = {str(p.lower()): clip for p, clip in anim.clips.items()}
+    track = clips[f"/meshcat/{TARGET_NODE}"].tracks["position"]
+    from smnn_pin.viz import frame_indices
+
+    for i, k in enumerate(frame_indices(result.t, 20)):
+        np.testing.assert_allclose(track.values[i], result.logs["ee_target"][k], atol=1e-9)
+    np.testing.assert_allclose(track.values[-1], [2.0, 0.0, 0.0], atol=1e-9)
+
+    points = np.array([[0.0, 0.0], [0.5, -0.4], [1.0, 0.3]])
+    way = run(Scenario(reference=Waypoints(points, ("joint1", "joint2")), horizon=2.0, **QUIET))
+    drawn = []
+    visualizer = type(server.visualizer)
+    original = visualizer.set_object
+
+    def recording(self, *args, **kwargs):
+        drawn.append(str(self.path.lower()))
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(visualizer, "set_object", recording)
+    with MeshcatServer() as server:
+        RunScene(server.visualizer, way)
+    ghosts = {p.split(f"/{WAYPOINT_NODE}/")[1].split("/")[0] for p in drawn if f"/{WAYPOINT_NODE}/" in p}
+    assert ghosts == {"0", "1", "2"}

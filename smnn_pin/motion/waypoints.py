@@ -156,6 +156,7 @@ class Waypoints:
             "max_jerk_used": jerk.tolist(),
             "duration": duration,
             "retiming": retiming,
+            "points": points.tolist(),
         }
         return make_reference(robot, profile, duration, source, wn)
 
