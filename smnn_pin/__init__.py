@@ -25,6 +25,9 @@ _LAZY = {
     "run": "smnn_pin.scenario",
     "Sweep": "smnn_pin.studies.sweep",
     "run_sweep": "smnn_pin.studies.sweep",
+    "JointTrajectory": "smnn_pin.motion",
+    "Waypoints": "smnn_pin.motion",
+    "CartesianPath": "smnn_pin.motion",
 }
 
 
@@ -37,12 +40,15 @@ def __getattr__(name: str) -> Any:
 
 
 __all__ = [
+    "CartesianPath",
+    "JointTrajectory",
     "Payload",
     "Robot",
     "Scenario",
     "SimulationDiverged",
     "SmnnPinError",
     "Sweep",
+    "Waypoints",
     "load_robot",
     "run",
     "run_sweep",
