@@ -115,7 +115,11 @@ def check_robot_record(robot: Robot, record: dict[str, Any]) -> None:
 def recorded_scenario(scenario: Any, robot: Robot) -> dict[str, Any]:
     """The scenario's dict with its effective locked joints and their values filled in."""
     values = {k: v for k, v in locked_values(robot).items() if not isinstance(v, list)}
-    full = replace(scenario, locked_joints=tuple(robot.locked_joints), lock_values=values)
+    changes: dict[str, Any] = {"locked_joints": tuple(robot.locked_joints), "lock_values": values}
+    if Path(str(scenario.robot)).is_file():  # a URDF path: absolute, so a rerun from elsewhere finds it
+        changes["robot"] = str(Path(scenario.robot).resolve())
+    changes["package_dirs"] = tuple(str(Path(p).resolve()) for p in scenario.package_dirs)
+    full = replace(scenario, **changes)
     d: dict[str, Any] = full.to_dict()
     return d
 

@@ -109,3 +109,25 @@ def test_bad_toml_scenarios_exit_2(tmp_path, capsys, text, message):
     assert main(["run", "--scenario", str(toml), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+def test_rerun_from_another_folder_of_a_relative_urdf_with_inline_waypoints(tmp_path, monkeypatch):
+    from smnn_pin.motion import Waypoints
+    from smnn_pin.records import rerun
+    from smnn_pin.results import save_result
+    from smnn_pin.scenario import run
+
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "arm.urdf").write_text((load_robot("two_link_wai2003").urdf_path).read_text())
+    monkeypatch.chdir(work)
+    way = Waypoints(np.array([[0.0, 0.0], [0.4, -0.3]]), ("joint1", "joint2"))
+    scenario = Scenario(
+        robot="arm.urdf", reference=way, horizon=0.3, payload_time=None, disturbance_time=None
+    )
+    first = save_result(run(scenario), tmp_path / "first")
+    assert first["config"]["scenario"]["robot"] == str(work / "arm.urdf")
+    monkeypatch.chdir(tmp_path)
+    second = save_result(rerun(tmp_path / "first" / "metrics.json"), tmp_path / "second")
+    assert {k: first[k] for k in COMPARED} == {k: second[k] for k in COMPARED}
+    assert second["config"]["reference"]["points"] == [[0.0, 0.0], [0.4, -0.3]]
