@@ -138,7 +138,7 @@ def rerun_and_toml(out: Path) -> dict[str, Any]:
     toml.write_text(
         'robot = "ur5"\n'
         'controller = "ct"\n'
-        f'waypoints = "{out / "waypoints.csv"}"\n'
+        'waypoints = "waypoints.csv"\n'  # relative to the TOML file's folder
         "max-acc = 3.0\n"
         "horizon = 1.0\n"
         "no-disturbance = true\n"

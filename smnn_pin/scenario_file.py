@@ -3,7 +3,9 @@
 Keys are the flag names (``torque-limit`` or ``torque_limit``), values of the
 flag's type: ``robot = "ur5"``, ``horizon = 3.0``, ``lock = ["j1"]``,
 ``lam = [12, 12]`` or ``lam = 12``, ``no-payload = true``. The file's values become
-the parser's defaults, so flags given on the command line override them.
+the parser's defaults, so flags given on the command line override them. Relative
+file paths in the file (``waypoints``, ``cartesian``, a ``reference`` file, a ``robot``
+URDF, ``package-dir``) are relative to the TOML file's folder.
 """
 
 from __future__ import annotations
@@ -14,6 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from .exceptions import ConfigurationError
+
+#: Keys whose relative paths are taken from the TOML file's folder (robot: only ``*.urdf``,
+#: reference: only ``*.csv``/``*.npz``).
+_PATH_KEYS = {"waypoints", "cartesian", "package_dir", "robot", "reference"}
 
 #: Flags a scenario file cannot set (they name the file itself, or are not run settings).
 _NOT_IN_FILE = {"help", "scenario", "func", "run_parser"}
@@ -40,8 +46,24 @@ def read_scenario_file(parser: argparse.ArgumentParser, path: str | Path) -> dic
         if dest not in actions:
             valid = ", ".join(sorted(d.replace("_", "-") for d in actions))
             raise ConfigurationError(f"{p}: unknown key {key!r}; valid keys: {valid}")
-        out[dest] = _convert(p, key, actions[dest], value)
+        out[dest] = _relative_to(p.parent, dest, _convert(p, key, actions[dest], value))
     return out
+
+
+def _relative_to(folder: Path, dest: str, value: Any) -> Any:
+    """A relative path-valued setting, as a path from the TOML file's folder."""
+    if dest not in _PATH_KEYS:
+        return value
+    if isinstance(value, list):
+        return [_relative_to(folder, dest, v) for v in value]
+    if not isinstance(value, str):
+        return value
+    if dest == "robot" and not value.endswith(".urdf"):
+        return value
+    if dest == "reference" and not value.lower().endswith((".csv", ".npz")):
+        return value
+    path = Path(value).expanduser()
+    return value if path.is_absolute() else str(folder / path)
 
 
 def _convert(path: Path, key: str, action: argparse.Action, value: Any) -> Any:

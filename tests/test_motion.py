@@ -308,3 +308,26 @@ def test_meshcat_draws_the_cartesian_target_and_waypoint_ghosts(tmp_path, monkey
         RunScene(server.visualizer, way)
     ghosts = {p.split(f"/{WAYPOINT_NODE}/")[1].split("/")[0] for p in drawn if f"/{WAYPOINT_NODE}/" in p}
     assert ghosts == {"0", "1", "2"}
+
+
+def test_cartesian_orientation_is_followed(tmp_path, ur5):
+    # A short line with the tool's orientation rotating 0.3 rad about world z.
+    q0 = np.array([0.0, -1.0, 1.2, -0.5, 0.4, 0.0])
+    pin.framesForwardKinematics(ur5.model, ur5.data, q0)
+    start = ur5.data.oMf[ur5.frame_id("tool0")].copy()
+    t = np.linspace(0.0, 1.0, 11)
+    rows = []
+    for tk in t:
+        rot = pin.exp3(np.array([0.0, 0.0, 0.3 * tk])) @ start.rotation
+        quat = pin.Quaternion(rot)
+        pos = start.translation + np.array([0.0, 0.05 * tk, 0.0])
+        rows.append([tk, *pos, quat.w, quat.x, quat.y, quat.z])
+    path = write_csv(tmp_path / "pose.csv", ["t", "x", "y", "z", "qw", "qx", "qy", "qz"], rows)
+    times, theta, frame = CartesianPath.from_csv(path).solve(ur5)
+    assert frame == "tool0"
+    for tk, th in zip(times[::10], theta[::10]):
+        pin.framesForwardKinematics(ur5.model, ur5.data, ur5.coords_to_config(th))
+        got = ur5.data.oMf[ur5.frame_id("tool0")]
+        want = pin.exp3(np.array([0.0, 0.0, 0.3 * tk])) @ start.rotation
+        assert np.linalg.norm(pin.log3(got.rotation.T @ want)) < 1e-4
+        np.testing.assert_allclose(got.translation, start.translation + [0.0, 0.05 * tk, 0.0], atol=1e-5)
