@@ -212,6 +212,9 @@ def format_summary(metrics: dict[str, Any]) -> str:
         rms = " ".join(f"{x:.3e}" for x in ph["rms_error"])
         mx = " ".join(f"{x:.3e}" for x in ph["max_abs_error"])
         lines.append(f"  [{ph['t0']:g}, {ph['t1']:g}]  rms e: {rms}   max |e|: {mx}")
+        if ph.get("ee_rms_error") is not None:
+            ee_rms, ee_max = ph["ee_rms_error"] * 1e3, ph["ee_max_error"] * 1e3
+            lines.append(f"      end effector: rms {ee_rms:.4g} mm   max {ee_max:.4g} mm")
     lines.append("  rms torque: " + " ".join(f"{x:.3g}" for x in metrics["rms_torque"]))
     lines.append("  chattering: " + " ".join(f"{x:.3g}" for x in metrics["chattering"]))
     if "eps_final" in metrics:

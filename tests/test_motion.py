@@ -331,3 +331,41 @@ def test_cartesian_orientation_is_followed(tmp_path, ur5):
         want = pin.exp3(np.array([0.0, 0.0, 0.3 * tk])) @ start.rotation
         assert np.linalg.norm(pin.log3(got.rotation.T @ want)) < 1e-4
         np.testing.assert_allclose(got.translation, start.translation + [0.0, 0.05 * tk, 0.0], atol=1e-5)
+
+
+def test_cli_waypoints_under_a_torque_limit_and_a_cartesian_summary(tmp_path, capsys):
+    import json
+
+    way = write_csv(tmp_path / "w.csv", list(NAMES), POINTS[:2])
+    out = tmp_path / "w"
+    limit = "150,80,60,28,28,28"
+    args = ["run", "--robot", "ur5", "--waypoints", str(way), "--max-acc", "20", "--max-jerk", "400"]
+    assert (
+        main([*args, "--torque-limit", limit, "--horizon", "1", "--no-disturbance", "--out", str(out)]) == 0
+    )
+    reference = json.loads((out / "metrics.json").read_text())["config"]["reference"]
+    assert reference["retiming"]["by"] == "toppra" and reference["max_acc_used"] == [20.0] * 6
+    t = np.linspace(0.0, 0.5, 11)
+    home = load_robot("ur5").frame_position(np.zeros(6))
+    rows = np.column_stack(
+        [t, home[0] - 0.02 * smooth(t, 0.5), np.full_like(t, home[1]), np.full_like(t, home[2])]
+    )
+    line = write_csv(tmp_path / "line.csv", ["t", "x", "y", "z"], rows)
+    capsys.readouterr()
+    assert (
+        main(
+            [
+                "run",
+                "--robot",
+                "ur5",
+                "--cartesian",
+                str(line),
+                "--horizon",
+                "0.6",
+                "--out",
+                str(tmp_path / "c"),
+            ]
+        )
+        == 0
+    )
+    assert "end effector: rms" in capsys.readouterr().out
