@@ -276,7 +276,6 @@ def toppra_profile(
         constraint.JointAccelerationConstraint(np.column_stack([-acc, acc])),
         constraint.JointTorqueConstraint(inv_dyn, np.column_stack([-scaled, scaled]), np.zeros(nv)),
     ]
-    toppra.setup_logging("WARNING") if hasattr(toppra, "setup_logging") else None
     segments: list[tuple[float, Any]] = []
     start = 0.0
     for i in range(points.shape[0] - 1):
