@@ -153,6 +153,8 @@ def motion_from_args(args: argparse.Namespace) -> Any:
         raise ConfigurationError("Give one of --waypoints and --cartesian, not both")
     if (waypoints or cartesian) and args.reference != "sinusoid":
         raise ConfigurationError("Give one of --reference, --waypoints and --cartesian")
+    if not waypoints and (args.max_acc is not None or args.max_jerk is not None):
+        raise ConfigurationError("--max-acc and --max-jerk apply to --waypoints only")
     if waypoints:
         return Waypoints.from_csv(waypoints, max_acc=args.max_acc, max_jerk=args.max_jerk)
     if cartesian:

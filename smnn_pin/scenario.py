@@ -108,7 +108,10 @@ class Scenario:
         make_sensor(self.sensor, self.seed)  # checks the sensor spec
         if self.case not in (1, 2):
             raise ConfigurationError(f"case must be 1 (no friction) or 2 (friction), got {self.case}")
-        self.motion()  # checks the reference (reads a trajectory file)
+        if self.motion() is not None and self.amplitude is not None:  # (reads a trajectory file)
+            raise ConfigurationError(
+                "amplitude applies to the sinusoid, triangle and constant references, not to a file motion"
+            )
         for name in ("payload_fraction", "disturbance_scale", "friction_scale"):
             val = getattr(self, name)
             if not (np.isfinite(val) and val >= 0):

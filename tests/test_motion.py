@@ -369,3 +369,14 @@ def test_cli_waypoints_under_a_torque_limit_and_a_cartesian_summary(tmp_path, ca
         == 0
     )
     assert "end effector: rms" in capsys.readouterr().out
+
+
+def test_flags_that_do_not_apply_are_errors(tmp_path, capsys):
+    path, _ = ur5_file(tmp_path)
+    base = ["run", "--robot", "ur5", "--out", str(tmp_path / "o")]
+    assert main([*base, "--reference", str(path), "--amplitude", "0.3"]) == 2
+    assert "amplitude applies to the sinusoid" in capsys.readouterr().err
+    assert main([*base, "--max-acc", "3"]) == 2
+    assert "--max-acc and --max-jerk apply to --waypoints only" in capsys.readouterr().err
+    assert main([*base, "--reference", str(path), "--cartesian", str(path)]) == 2
+    assert "Give one of --reference, --waypoints and --cartesian" in capsys.readouterr().err
