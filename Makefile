@@ -24,11 +24,12 @@ $(STAMP): pyproject.toml $(LOCK) | $(BIN)/python
 	$(BIN)/python -m pip check
 	touch $(STAMP)
 
-# Re-resolve pyproject.toml's ranges (dependencies + EXTRAS) to the newest versions, for any platform.
+# Resolve pyproject.toml's ranges (dependencies + EXTRAS) for any platform. Pins already in the lock
+# are kept where they still fit (new requirements get the newest release); UPGRADE=1 moves every pin.
 lock: | $(BIN)/python
 	$(BIN)/python -m pip install -q uv
 	$(BIN)/uv pip compile pyproject.toml $(addprefix --extra ,$(EXTRAS)) --universal \
-		--python-version 3.11 -q -o $(LOCK)
+		--python-version 3.11 $(if $(UPGRADE),--upgrade) -q -o $(LOCK)
 
 demo: $(STAMP)
 	$(BIN)/smnn-pin paper --out $(OUT)
