@@ -6,14 +6,14 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= out/paper
 
-.PHONY: demo test lint bench clean chromium
+.PHONY: demo test lint docs bench clean chromium
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 
 $(STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q -e '.[test,dev]'
+	$(BIN)/python -m pip install -q -e '.[test,dev,docs]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -27,7 +27,11 @@ lint: $(STAMP)
 	$(BIN)/ruff check smnn_pin tests experiments benchmarks
 	$(BIN)/mypy smnn_pin
 
-test: $(STAMP) chromium lint
+# The documentation site (mkdocs.yml, docs/) into site/; warnings are errors.
+docs: $(STAMP)
+	$(BIN)/mkdocs build --strict --site-dir site
+
+test: $(STAMP) chromium lint docs
 	$(BIN)/python -m pytest -q -n 2 --dist loadscope --durations=15
 
 bench: $(STAMP)
@@ -35,4 +39,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_batch.py
 
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) out site

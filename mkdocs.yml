@@ -1,0 +1,97 @@
+# The documentation site: `make docs` builds it into site/ with `mkdocs build --strict`
+# (every warning is an error: a broken link, a missing page, a docstring mkdocstrings cannot read).
+# It needs no network, at build time or when read: no web fonts (font: false), no CDN scripts.
+site_name: smnn_pin
+site_description: Tracking control of robot manipulators on Pinocchio, the SMNN controller of Wai (2003) and its baselines
+docs_dir: docs
+site_dir: site
+strict: true
+use_directory_urls: false
+
+theme:
+  name: material
+  font: false
+  features:
+    - navigation.sections
+    - navigation.top
+    - content.code.copy
+    - search.highlight
+  palette:
+    primary: indigo
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.details
+  - pymdownx.highlight
+  - pymdownx.superfences
+  - pymdownx.snippets:
+      # `--8<-- "experiments/x.py"` includes a script from the repository root; a missing file fails the build.
+      base_path: ["."]
+      check_paths: true
+
+plugins:
+  - search
+  - autorefs
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: ["."]
+          options:
+            docstring_style: google
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            show_symbol_type_heading: true
+            members_order: source
+            merge_init_into_class: true
+            separate_signature: true
+            show_signature_annotations: true
+            filters: ["!^_"]
+            heading_level: 2
+
+validation:
+  nav:
+    omitted_files: warn
+    not_found: warn
+    absolute_links: warn
+  links:
+    not_found: warn
+    anchors: warn
+    absolute_links: warn
+    unrecognized_links: warn
+
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - Tutorials:
+      - Your own URDF: tutorials/own-urdf.md
+      # integrator: after merging i14, i15, i13, add here, in this order:
+      #   - Your own motion: tutorials/own-motion.md              (i14)
+      #   - Choosing a controller: tutorials/choosing-a-controller.md   (i15)
+      #   - A sweep, locally and on Dask: tutorials/sweeps.md      (i13)
+  - The paper: paper.md
+  - Studies:
+      - Robot zoo: studies/zoo.md
+      - Practical SMNN: studies/practical.md
+      - Sweeps: studies/sweeps.md
+      # integrator: after merging i15, add here:
+      #   - Against the field: against-the-field.md                 (i15)
+  - API reference:
+      - Overview: api/index.md
+      - Scenario and run: api/scenario.md
+      - simulate: api/simulate.md
+      - Robot: api/robot.md
+      - Plant: api/plant.md
+      - Controllers: api/controllers.md
+      - Sensors: api/sensors.md
+      - Sweeps: api/sweep.md
+      - Results and metrics: api/results.md
+      - Animation (viz): api/viz.md
+  - Development: development.md
+  # integrator: after merging i12, add here:
+  #   - Internals: internals.md                                     (i12)
