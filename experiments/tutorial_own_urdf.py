@@ -80,9 +80,13 @@ def write_arm(folder: Path) -> Path:
 
 def main() -> int:
     """Run the tutorial; return the exit code."""
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--out", type=Path, default=Path("out/tutorial_own_urdf"), help="output folder")
-    parser.add_argument("--urdf", type=Path, default=None, help="your URDF (default: write the tutorial's arm)")
+    parser.add_argument(
+        "--urdf", type=Path, default=None, help="your URDF (default: write the tutorial's arm)"
+    )
     parser.add_argument("--horizon", type=float, default=10.0, help="final time [s] (default: 10)")
     parser.add_argument("--no-animation", action="store_true", help="skip the HTML animation")
     args = parser.parse_args()

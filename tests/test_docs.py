@@ -1,0 +1,113 @@
+"""The documentation (issue 16): a short README that keeps its Quick start, a site whose nav and
+links point at files that exist, and tutorial scripts that run (here in a shortened form).
+
+The strict site build itself (``mkdocs build --strict``) is ``make docs``, a prerequisite of ``make test``.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+README_LIMIT = 15_000
+
+
+def _readme() -> str:
+    return README.read_text(encoding="utf-8")
+
+
+def test_readme_fits_its_limit():
+    size = len(_readme())
+    assert size <= README_LIMIT, (
+        f"README.md has {size} characters, over the {README_LIMIT} limit: move text to docs/"
+    )
+
+
+def test_readme_quick_start_keeps_the_two_commands():
+    text = _readme()
+    match = re.search(r"^## Quick start\n(.*?)(?=^## )", text, flags=re.S | re.M)
+    assert match, "README.md lost its '## Quick start' section"
+    quick = match.group(1)
+    for command in ("make demo", "make test"):
+        assert re.search(rf"^{command}\b", quick, flags=re.M), (
+            f"Quick start lost the command line `{command}`"
+        )
+
+
+def test_readme_links_and_pictures_point_at_files_that_exist():
+    text = _readme()
+    targets = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text)
+    local = [t for t in targets if "://" not in t]
+    assert any(t.endswith(".png") for t in local), "README.md shows no picture"
+    assert "docs/development.md" in local, "README.md's Development section must link docs/development.md"
+    missing = [t for t in local if not (ROOT / t).exists()]
+    assert not missing, f"README.md links to missing files: {missing}"
+
+
+def _nav_pages(node: object) -> list[str]:
+    if isinstance(node, str):
+        return [node]
+    if isinstance(node, list):
+        return [p for item in node for p in _nav_pages(item)]
+    if isinstance(node, dict):
+        return [p for value in node.values() for p in _nav_pages(value)]
+    return []
+
+
+def test_site_nav_lists_every_page_and_only_pages_that_exist():
+    import yaml  # mkdocs depends on PyYAML
+
+    config = yaml.safe_load((ROOT / "mkdocs.yml").read_text())
+    nav = _nav_pages(config["nav"])
+    docs = ROOT / config.get("docs_dir", "docs")
+    assert [p for p in nav if not (docs / p).is_file()] == []
+    pages = sorted(str(p.relative_to(docs)) for p in docs.rglob("*.md"))
+    assert sorted(nav) == pages, "every docs/*.md page is in the nav once (mkdocs.yml)"
+    api = "\n".join(p.read_text() for p in sorted((docs / "api").glob("*.md")))
+    public = [
+        *("Scenario", "run", "simulate", "SimulationResult", "Robot", "load_robot", "Plant", "JointSensor"),
+        *("Sweep", "run_sweep", "export_html", "play_live", "ComputedTorque", "PDGravity", "SMNN", "NNOnly"),
+        *("PracticalSMNN", "PracticalPreset", "WeightedSMNN", "WeightedNN", "RBFNetwork"),
+    ]
+    missing = [n for n in public if not re.search(rf"^::: smnn_pin\.[\w.]*\.{n}$", api, flags=re.M)]
+    assert missing == [], f"no API reference entry (docs/api/*.md) for {missing}"
+
+
+def test_tutorial_own_urdf_runs_shortened(tmp_path):
+    out = tmp_path / "tutorial"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "experiments" / "tutorial_own_urdf.py"),
+            "--out",
+            str(out),
+            "--horizon",
+            "2.5",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "my_arm: 3 joints ['yaw', 'pitch', 'extend'], end effector 'tool'" in proc.stdout
+    for controller in ("ct", "smnn_weighted"):
+        metrics = json.loads((out / controller / "metrics.json").read_text())
+        assert not metrics["diverged"]
+        assert metrics["config"]["robot"].endswith("my_arm.urdf") and metrics["t_end"] == pytest.approx(2.5)
+        assert (out / controller / "trajectory.npz").stat().st_size > 10_000
+    # What the page says it shows: after the payload the weighted SMNN's worst joint tracks
+    # far better than CT's (67 times at 2.5 s on this machine; the SMNN's digits are chaotic,
+    # so the test asks for an order of magnitude, not for the digits).
+    ct = json.loads((out / "ct" / "metrics.json").read_text())["phases"][-1]["rms_error"]
+    smnn = json.loads((out / "smnn_weighted" / "metrics.json").read_text())["phases"][-1]["rms_error"]
+    assert max(smnn) * 10 < max(ct), (smnn, ct)
+    html = out / "smnn_weighted.html"
+    assert html.stat().st_size > 50_000 and "meshcat" in html.read_text().lower()
