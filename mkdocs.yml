@@ -7,6 +7,9 @@ docs_dir: docs
 site_dir: site
 strict: true
 use_directory_urls: false
+# docs/griffe_sphinx_roles.py is a griffe extension of the build, not a page.
+exclude_docs: |
+  *.py
 
 theme:
   name: material
@@ -18,6 +21,9 @@ theme:
     - search.highlight
   palette:
     primary: indigo
+
+extra_css:
+  - stylesheets/extra.css
 
 markdown_extensions:
   - admonition
@@ -42,6 +48,8 @@ plugins:
         python:
           paths: ["."]
           options:
+            extensions:
+              - docs/griffe_sphinx_roles.py:SphinxRoles
             docstring_style: google
             show_source: false
             show_root_heading: true
