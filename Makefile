@@ -29,7 +29,7 @@ lint: $(STAMP)
 
 # The documentation site (mkdocs.yml, docs/) into site/; warnings are errors.
 docs: $(STAMP)
-	$(BIN)/mkdocs build --strict --site-dir site
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
 
 test: $(STAMP) chromium lint docs
 	$(BIN)/python -m pytest -q -n 2 --dist loadscope --durations=15

@@ -4,7 +4,7 @@ The paper's gains (lam = 12, eta = 45, 45, 5, 5, 48, 20 neurons, tau = Mbar U)
 work on both arms, so the zoo's rule is not needed here. Seen (seed 0,
 Case 1, Ts = 1 ms, h = 0.1 ms), CT RMS / SMNN RMS of the worst joint: 201 on
 [2, 6) and 121 on [6, 10] for UR5, 63 and 51 for the Panda arm (over all
-joints: 149, 97 and 78, 61; the README's zoo table has the same runs at
+joints: 149, 97 and 78, 61; the zoo table of docs/studies/zoo.md has the same runs at
 h = 1 ms: 148, 95 and 81, 65).
 """
 

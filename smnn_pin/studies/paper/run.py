@@ -1,7 +1,7 @@
 """The driver: :func:`run_paper` runs the chosen studies and writes the report, then the practical section.
 
 Also :func:`full_markdown` (``results.md``) and :func:`docs_figures` (compact
-copies of the figures for the README).
+copies of the figures for the docs (docs/paper.md)).
 """
 
 from __future__ import annotations
@@ -72,8 +72,8 @@ def run_paper(
         practical: Also run the practical-SMNN comparison (CT, literal and practical
             SMNN at 250 N m under hardware-like conditions; :mod:`smnn_pin.studies.practical`)
             and add its table to ``results.md`` (files under ``DIR/practical/``).
-        practical_seeds: Seeds of that comparison (the README's table: 0, 1, 2).
-        practical_conditions: Its conditions (default: the README table's four).
+        practical_seeds: Seeds of that comparison (the table of docs/studies/practical.md: 0, 1, 2).
+        practical_conditions: Its conditions (default: that table's four).
 
     Returns:
         The report written to ``DIR/results.json``.
@@ -221,7 +221,7 @@ def _practical_markdown(section: dict[str, Any]) -> str:
 
 
 def docs_figures(report: dict[str, Any], out: Path | str, docs: Path | str, colors: int = 128) -> list[Path]:
-    """Compact copies (palette PNG) of the paper figures' PNGs, for the README.
+    """Compact copies (palette PNG) of the paper figures' PNGs, for the docs (docs/paper/).
 
     Writes ``docs/<study>.png`` for the studies with a paper figure and
     ``docs/<study>_diagnostics.png`` for the animated SMNN study.

@@ -1,4 +1,4 @@
-"""The practical-SMNN comparison (run by ``smnn-pin paper``; see README "Practical SMNN")."""
+"""The practical-SMNN comparison (run by ``smnn-pin paper``; see docs/studies/practical.md)."""
 
 from .study import (
     CONDITIONS,

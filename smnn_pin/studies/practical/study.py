@@ -53,7 +53,7 @@ CONDITIONS: dict[str, tuple[str, float, dict[str, Any] | None]] = {
     "encoder_fd_noise": ("encoder 2^16 + FD + noise 0.01 rad/s", 1e-3, _ENC_FD_NOISE),
     "all": ("all together (Ts = 5 ms, encoder + FD + noise)", 5e-3, _ENC_FD_NOISE),
 }
-#: The conditions of the README's table (the issue's four).
+#: The conditions of the table of docs/studies/practical.md (the issue's four).
 TABLE_CONDITIONS = ("exact", "ts5", "encoder_fd_noise", "all")
 
 #: Controller label -> (registry name, options, plant torque limit).
@@ -63,7 +63,7 @@ CONTROLLERS: dict[str, tuple[str, dict[str, Any], float | None]] = {
     "literal SMNN, no limit": ("smnn", {}, None),
     "practical SMNN": ("smnn:practical", {}, TORQUE_LIMIT),
 }
-#: Controllers of the README's table, in order.
+#: Controllers of the table of docs/studies/practical.md, in order.
 TABLE_CONTROLLERS = ("CT", "literal SMNN", "literal SMNN, no limit", "practical SMNN")
 
 
@@ -268,7 +268,7 @@ def practical_table(
     workers: int = 2,
     horizon: float = 10.0,
 ) -> tuple[str, list[dict[str, Any]], list[dict[str, Any]]]:
-    """Run the study and make its table (the README's "Practical SMNN" table).
+    """Run the study and make its table (the table of docs/studies/practical.md).
 
     Each cell is the worst run over ``cases`` x ``references`` x ``seeds``
     (joint 1 / joint 2); "lost" counts the runs that lost the arm.

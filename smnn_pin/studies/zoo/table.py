@@ -1,4 +1,4 @@
-"""The zoo's markdown: the full table, the compact (README) table, the plant-step check, ``zoo.md``."""
+"""The zoo's markdown: the full table, the compact table (docs site), the plant-step check, ``zoo.md``."""
 
 from __future__ import annotations
 
@@ -55,7 +55,7 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
 def format_summary_table(
     rows: Sequence[dict[str, Any]], keys: Sequence[str] = ("ct", "smnn", "smnn-rule")
 ) -> str:
-    """The compact table (README): per robot and case, RMS error after 2 s and torque, per controller."""
+    """The compact table (docs/studies/zoo.md): per robot and case, RMS error after 2 s and torque."""
     by = {(r["robot"], r["case"], r["controller"]): r for r in rows}
     pairs = list(dict.fromkeys((r["robot"], r["case"]) for r in rows))
     head = ["robot", "case"]
