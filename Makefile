@@ -7,10 +7,10 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 LOCK := requirements.lock
 # The extras `make test` and `make demo` install (and `make lock` pins).
-EXTRAS := test dev
+EXTRAS := test dev docs
 OUT ?= out/paper
 
-.PHONY: demo test lint bench clean chromium lock
+.PHONY: demo test lint docs bench clean chromium lock
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -42,7 +42,11 @@ lint: $(STAMP)
 	$(BIN)/ruff check smnn_pin tests experiments benchmarks
 	$(BIN)/mypy smnn_pin
 
-test: $(STAMP) chromium lint
+# The documentation site (mkdocs.yml, docs/) into site/; warnings are errors.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
+
+test: $(STAMP) chromium lint docs
 	$(BIN)/python -m pytest -q -n 2 --dist loadscope --durations=15
 
 bench: $(STAMP)
@@ -50,4 +54,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_batch.py
 
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) out site
