@@ -199,13 +199,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``smnn-pin``."""
+    from .studies.interrupts import as_interrupted, sigterm_raises
+
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    args.argv = argv  # the command line, e.g. for the resume hint of an interrupted sweep
     try:
-        return int(args.func(args))
+        with sigterm_raises():
+            return int(args.func(args))
     except SmnnPinError as err:
         print(f"smnn-pin: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as err:  # Ctrl-C or SIGTERM: one line, no traceback
+        stop = as_interrupted(err)
+        print(f"smnn-pin: {stop.message}", file=sys.stderr)
+        return stop.exit_code
 
 
 if __name__ == "__main__":

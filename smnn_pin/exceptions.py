@@ -99,3 +99,27 @@ class OptionalDependencyError(SmnnPinError):
 
 class ViewerError(SmnnPinError):
     """The meshcat viewer could not start, or a run cannot be animated."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM stopped a long job; what had finished was kept.
+
+    A :class:`KeyboardInterrupt`, so code that handles Ctrl-C handles it too.
+
+    Attributes:
+        signum: The signal (``signal.SIGINT`` or ``signal.SIGTERM``).
+        message: One line: what was kept and how to go on.
+        exit_code: The shell's code for it, 128 + signum (130 for SIGINT, 143 for SIGTERM).
+    """
+
+    def __init__(self, signum: int, message: str = ""):
+        import signal
+
+        self.signum = int(signum)
+        self.message = message or f"interrupted by {signal.Signals(self.signum).name}"
+        super().__init__(self.message)
+
+    @property
+    def exit_code(self) -> int:
+        """128 + the signal number."""
+        return 128 + self.signum

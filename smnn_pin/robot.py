@@ -382,6 +382,83 @@ def _check_model(model: pin.Model, name: str) -> None:
             )
 
 
+def _links_without_inertia(urdf_path: Path | None) -> dict[str, str]:
+    """URDF link name -> what its inertial data lacks (no ``<inertial>``, or zero mass and inertia)."""
+    import xml.etree.ElementTree as ET
+
+    out: dict[str, str] = {}
+    if urdf_path is None or not Path(urdf_path).is_file():
+        return out
+    try:
+        root = ET.parse(urdf_path).getroot()
+    except ET.ParseError:
+        return out
+    for link in root.iter("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            out[link.get("name", "")] = "no <inertial>"
+        else:
+            mass = inertial.find("mass")
+            inertia = inertial.find("inertia")
+            try:
+                m = float(mass.get("value", "0")) if mass is not None else 0.0
+                values = (
+                    [float(inertia.get(k, "0")) for k in ("ixx", "iyy", "izz")] if inertia is not None else []
+                )
+            except ValueError:
+                continue
+            if m <= 0 and not any(values):
+                out[link.get("name", "")] = "mass 0 and no inertia"
+    return out
+
+
+def _check_inertia(model: pin.Model, name: str, q: np.ndarray, urdf_path: Path | None) -> None:
+    """Refuse a model whose M(q) is singular because moving links carry no inertial data.
+
+    A joint whose whole subtree (the links it moves) has zero mass and zero
+    rotational inertia gives M(q) a zero column, whatever q. Links merged into a
+    locked joint's parent (e.g. locked fingers) count with that parent.
+
+    Raises:
+        UnsupportedModelError: Names the joints, the links they move and what the links lack.
+    """
+
+    def empty(j: int) -> bool:
+        inertia = model.inertias[j]
+        return bool(inertia.mass <= 0 and not np.any(np.abs(np.asarray(inertia.inertia)) > 0))
+
+    joints = [j for j in range(1, model.njoints) if all(empty(k) for k in model.subtrees[j])]
+    if not joints:
+        data = model.createData()
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        diag = np.diag(M)
+        zero = [
+            j
+            for j in range(1, model.njoints)
+            if diag[model.joints[j].idx_v] <= 1e-12 * max(diag.max(), 1e-300)
+        ]
+        if not zero:
+            return
+        raise UnsupportedModelError(
+            f"Robot {name}: M(q) is singular: joint(s) {[model.names[j] for j in zero]} move links with no "
+            "inertia about their axis; give those links an <inertial> with mass > 0 and a non-zero inertia"
+        )
+    lacking = _links_without_inertia(urdf_path)
+    moved = sorted({k for j in joints for k in model.subtrees[j]})
+    links = [
+        f.name
+        for f in model.frames
+        if f.type == pin.FrameType.BODY and f.parentJoint in moved and (not lacking or f.name in lacking)
+    ]
+    what = ", ".join(f"{link} ({lacking.get(link, 'mass 0 and no inertia')})" for link in links)
+    raise UnsupportedModelError(
+        f"Robot {name}: links without inertial data: {what}; joint(s) "
+        f"{[model.names[j] for j in joints]} move only massless links, so M(q) is singular. "
+        "Give each moving link an <inertial> with mass > 0 and a non-zero inertia, or lock those joints (--lock NAME, locked_joints=...)"
+    )
+
+
 def check_urdf(path: Path) -> None:
     """Check that a URDF file exists and is well formed and valid (yourdfpy).
 
@@ -474,7 +551,8 @@ def load_robot(
     Raises:
         RobotNotFoundError: Unknown name (the message lists the valid ones).
         URDFError: Missing or malformed URDF.
-        UnsupportedModelError: Floating base, unsupported joint, no joint.
+        UnsupportedModelError: Floating base, unsupported joint, no joint, or
+            moving links without inertial data (M(q) singular).
         JointNameError: A joint to lock does not exist.
     """
     lock_values = dict(lock_values or {})
@@ -519,6 +597,7 @@ def load_robot(
     _check_model(model, name)
     full_model = pin.Model(model)
     reduced, q_lock, q_home = _lock(model, q_full, locked_joints, lock_values)
+    _check_inertia(reduced, name, q_home, urdf_path)
     return Robot(
         reduced,
         name=name,

@@ -164,7 +164,7 @@ def test_local_worker_processes_give_the_same_table(local):
     # a run's row does not depend on the batch it ran in: the big sweep's CT rows at lam = 12
     big = [r for r in local.rows if r["controller"] == "ct" and r["lam"] == 12.0]
     small_ct = [r for r in in_process.rows if r["controller"] == "ct"]
-    drop = ("run", "lam")
+    drop = ("run", "run_id", "lam")  # the scenarios differ in lam, so do their ids
     _same_table(
         [{k: v for k, v in r.items() if k not in drop} for r in small_ct],
         [{k: v for k, v in r.items() if k not in drop} for r in big],
@@ -271,7 +271,7 @@ def test_unknown_executor():
 def test_table_csv_is_plain(local, tmp_path):
     path = write_table(local, tmp_path / "t.csv")
     header = path.read_text().splitlines()[0].split(",")
-    assert header[:5] == ["run", "controller", "lam", "seed", "payload"]
-    assert {"mode", "rms_e", "max_e", "rms_tau", "peak_tau", "chattering", "eps_end", "diverged"} <= set(
+    assert header[:6] == ["run", "run_id", "controller", "lam", "seed", "payload"]
+    assert {"error", "mode", "rms_e", "max_e", "rms_tau", "peak_tau", "chattering", "eps_end", "diverged"} <= set(
         header
     )

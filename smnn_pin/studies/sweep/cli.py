@@ -10,11 +10,11 @@ summary.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
 from .execute import run_sweep
-from .outputs import write_outputs
 from .spec import Sweep, parse_values
 from .summary import summarize, summary_markdown
 from .tasks import MAX_BATCH
@@ -56,8 +56,18 @@ def sweep_from_args(args: argparse.Namespace) -> Sweep:
     return Sweep(scenario_from_args(base_args), {k: tuple(v) for k, v in axes.items()})
 
 
+def resume_command(args: argparse.Namespace) -> str:
+    """The command line that resumes this sweep (the one given, with ``--resume``)."""
+    import shlex
+
+    argv = list(getattr(args, "argv", None) or sys.argv[1:])
+    if "--resume" not in argv:
+        argv.append("--resume")
+    return "smnn-pin " + " ".join(shlex.quote(a) for a in argv)
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
-    """``smnn-pin sweep``: run the sweep, write the table, summary and plots to --out."""
+    """``smnn-pin sweep``: run the sweep, streaming its rows to --out; table, summary and plots there."""
     sweep = sweep_from_args(args)
     executor = args.scheduler or "local"
     result = run_sweep(
@@ -67,10 +77,19 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         threads=args.threads,
         batch_size=args.batch_size,
         progress=not args.no_progress,
+        out=Path(args.out),
+        resume=args.resume,
+        plots=not args.no_plots,
+        resume_hint=resume_command(args),
     )
-    paths = write_outputs(result, Path(args.out), plots=not args.no_plots)
+    paths = result.paths
     failed = sum(r["diverged"] for r in result.rows)
-    print(f"{len(result.rows)} runs ({failed} diverged) in {result.wall_time_s:.1f} s on {result.executor}")
+    errors = sum(bool(r.get("error")) for r in result.rows)
+    again = f", {result.resumed} found in {args.out}" if result.resumed else ""
+    print(
+        f"{len(result.rows)} runs ({failed} diverged{f', {errors} raised' if errors else ''}{again}) "
+        f"in {result.wall_time_s:.1f} s on {result.executor}"
+    )
     per_controller = summary_markdown(summarize(result)).split("## Per controller", 1)[1]
     print(per_controller.split("\n## ", 1)[0].strip())
     print("wrote " + ", ".join(str(p) for p in paths.values()))
@@ -108,5 +127,14 @@ def add_cli(subparsers: Any) -> None:
     p.add_argument("--batch-size", type=int, default=MAX_BATCH, help=f"largest batch (default {MAX_BATCH})")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="no PNG plots")
-    p.add_argument("--out", default="out/sweep", help="output folder")
+    p.add_argument(
+        "--out",
+        default="out/sweep",
+        help="output folder, new or empty unless --resume",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="finish the sweep already in --out: run only the runs without a row (same sweep only)",
+    )
     p.set_defaults(func=cmd_sweep)

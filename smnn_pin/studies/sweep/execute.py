@@ -1,23 +1,41 @@
-"""Running a sweep: executors (local processes or Dask) and :func:`run_sweep`.
+"""Running a sweep: executors (local processes or Dask), streamed parts, resume, interrupts.
 
-An executor runs a list of tasks and reports progress as each finishes:
+An executor runs tasks and hands each task's rows back as it finishes:
 :class:`LocalExecutor` in this process or in spawned worker processes,
 :class:`DaskExecutor` on a ``dask.distributed`` cluster; :func:`make_executor`
 picks one from ``"local"``, a scheduler address or a ``Client``.
-:func:`run_sweep` expands a sweep, checks its options early, plans the tasks,
-runs them on an executor and gathers the rows into a :class:`SweepResult`.
+
+:func:`run_sweep` expands a sweep, checks its options early, plans the tasks
+(:func:`~smnn_pin.studies.sweep.tasks.plan`) and feeds them to the executor in
+pieces sized to finish in about :data:`PIECE_SECONDS` (measured as the sweep
+goes), so that an interrupt loses little running work. With ``out``, every
+finished piece is written at once as a Parquet part
+(:mod:`~smnn_pin.studies.sweep.store`), ``resume=True`` runs only the runs
+whose ids have no row yet, and the table, summary and plots are built from the
+parts. On SIGINT or SIGTERM it kills its workers, writes the table and summary
+of what finished and raises :class:`~smnn_pin.exceptions.Interrupted` with the
+count kept and the way to resume.
+
+A run that raises gets a row with its error (``diverged`` true, ``error`` the
+exception) and the sweep goes on; every row has a ``run_id`` (a hash of its
+scenario) and an ``error`` column (empty when the run ran).
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
+import sys
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import dataclass
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, Future, wait
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from ...exceptions import ConfigurationError, OptionalDependencyError, SmnnPinError
+from ..interrupts import as_interrupted, shielded, sigterm_raises, worker_pool
 from .spec import Run, Sweep
 from .tasks import MAX_BATCH, Task, _robot_cache, plan, run_task
 
@@ -27,10 +45,85 @@ class SchedulerError(SmnnPinError):
 
 
 Progress = Callable[[int], None]
+#: Called with a finished task and its rows (in this process, as each finishes).
+OnDone = Callable[[Task, list[dict[str, Any]]], None]
+
+#: Target wall time of one piece of work [s]: what an interrupt may throw away per worker.
+PIECE_SECONDS = 5.0
+#: Runs per piece before the sweep has measured how long a run takes.
+FIRST_PIECE = 2
+
+
+def _error_row(run: Run, err: BaseException, mode: str) -> dict[str, Any]:
+    row: dict[str, Any] = {"run": run.run, **run.values}
+    row.setdefault("controller", run.scenario.controller)
+    row.setdefault("seed", run.scenario.seed)
+    row.update(mode=mode, diverged=True, divergence="error", t_end=float("nan"))
+    row["error"] = f"{type(err).__name__}: {err}".splitlines()[0]
+    return row
+
+
+def run_piece(task: Task) -> tuple[list[dict[str, Any]], float]:
+    """Run a task (what executors call, here or on a worker); its rows and its wall time [s].
+
+    If the task raises, its runs are run one by one, and each run that raises
+    gets a row with its error instead of metrics.
+    """
+    start = time.perf_counter()
+    try:
+        rows = run_task(task)
+    except Exception:
+        rows = []
+        for run in task.runs:
+            try:
+                rows.extend(run_task(replace(task, runs=(run,), batch=False)))
+            except Exception as err:
+                rows.append(_error_row(run, err, "batch" if task.batch else "single"))
+    for row in rows:
+        row.setdefault("error", "")
+    return rows, time.perf_counter() - start
+
+
+class _Feeder:
+    """Cuts the planned tasks into pieces that take about ``seconds`` each (measured per kind).
+
+    Pieces of a planned task run the same way (batched or not) as the task;
+    a run's row does not depend on the batch it ran in.
+    """
+
+    def __init__(self, tasks: Sequence[Task], seconds: float, batch_size: int):
+        self.queue = deque((t, list(t.runs)) for t in tasks)
+        self.seconds = seconds
+        self.batch_size = batch_size
+        self.per_run: dict[bool, float] = {}  # seconds per run, by Task.batch
+        self.size: dict[bool, int] = {}
+
+    def __bool__(self) -> bool:
+        return bool(self.queue)
+
+    def next(self) -> Task:
+        task, runs = self.queue[0]
+        n = self.size.get(task.batch, FIRST_PIECE) if math.isfinite(self.seconds) else len(runs)
+        piece, rest = runs[:n], runs[n:]
+        if rest:
+            self.queue[0] = (task, rest)
+        else:
+            self.queue.popleft()
+        return replace(task, runs=tuple(piece))
+
+    def done(self, task: Task, seconds: float) -> None:
+        per_run = max(seconds, 1e-6) / len(task.runs)
+        self.per_run[task.batch] = per_run
+        old = self.size.get(task.batch, FIRST_PIECE)
+        want = int(self.seconds / per_run)
+        self.size[task.batch] = max(1, min(self.batch_size, want, 4 * old))
 
 
 class LocalExecutor:
     """Runs tasks on this machine: in this process, or in worker processes.
+
+    The workers ignore SIGINT and die with this process: on Ctrl-C or SIGTERM
+    this process kills them and keeps what finished.
 
     Args:
         workers: Worker processes (default: the cores; 1 runs in this process).
@@ -57,36 +150,51 @@ class LocalExecutor:
         """One line for logs."""
         return f"local: {self.workers} process(es) x {self.threads} thread(s)"
 
-    def map(self, tasks: Sequence[Task], progress: Progress) -> list[list[dict[str, Any]]]:
-        """Run every task; call ``progress(n_runs)`` as each finishes; results in task order."""
-        if self.workers == 1 or len(tasks) == 1:
-            out = []
-            for task in tasks:
-                out.append(run_task(task))
-                progress(len(task.runs))
-            return out
-        import multiprocessing
-
-        results: dict[int, list[dict[str, Any]]] = {}
-        ctx = multiprocessing.get_context("spawn")  # no fork of a process with OpenMP threads
+    def run(self, feeder: _Feeder, on_done: OnDone) -> None:
+        """Run every piece the feeder gives; ``on_done(task, rows)`` as each finishes."""
+        if self.workers == 1:
+            while feeder:
+                task = feeder.next()
+                rows, seconds = run_piece(task)
+                feeder.done(task, seconds)
+                on_done(task, rows)
+            return
         # libgomp reads OMP_WAIT_POLICY when a worker imports Pinocchio: with threaded batches,
         # passive waiting keeps idle OpenMP threads from spinning against the other workers.
         saved = os.environ.get("OMP_WAIT_POLICY")
         if self.threads > 1 and saved is None:
             os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
         try:
-            with ProcessPoolExecutor(max_workers=min(self.workers, len(tasks)), mp_context=ctx) as pool:
-                pending = {pool.submit(run_task, task): i for i, task in enumerate(tasks)}
-                while pending:
+            with worker_pool(self.workers) as pool:
+                pending: dict[Future[Any], Task] = {}
+                while feeder or pending:
+                    while feeder and len(pending) < self.workers + 1:
+                        task = feeder.next()
+                        pending[pool.submit(run_piece, task)] = task
                     done, _ = wait(pending, return_when=FIRST_COMPLETED)
                     for fut in done:
-                        i = pending.pop(fut)
-                        results[i] = fut.result()
-                        progress(len(tasks[i].runs))
+                        task = pending.pop(fut)
+                        rows, seconds = fut.result()
+                        feeder.done(task, seconds)
+                        on_done(task, rows)
         finally:
             if saved is None:
                 os.environ.pop("OMP_WAIT_POLICY", None)
-        return [results[i] for i in range(len(tasks))]
+
+    def map(self, tasks: Sequence[Task], progress: Progress) -> list[list[dict[str, Any]]]:
+        """Run every task whole; call ``progress(n_runs)`` as each finishes; results in task order."""
+        return _map(self, tasks, progress)
+
+
+def _map(ex: Any, tasks: Sequence[Task], progress: Progress) -> list[list[dict[str, Any]]]:
+    results: dict[int, list[dict[str, Any]]] = {}
+
+    def done(task: Task, rows: list[dict[str, Any]]) -> None:
+        results[task.runs[0].run] = rows
+        progress(len(task.runs))
+
+    ex.run(_Feeder(tasks, math.inf, MAX_BATCH), done)
+    return [results[t.runs[0].run] for t in tasks]
 
 
 def _distributed() -> Any:
@@ -100,19 +208,23 @@ def _distributed() -> Any:
 class DaskExecutor:
     """Sends tasks to a Dask distributed cluster and gathers their rows.
 
-    The workers need smnn_pin installed (the same version as here).
+    The workers need smnn_pin installed (the same version as here). A task on a
+    worker that dies is rerun on another by Dask (the scheduler's own
+    resilience, up to its ``allowed-failures``); a task that raises is retried
+    ``retries`` times.
 
     Args:
         client: A ``distributed.Client``, or the scheduler's address (``tcp://HOST:PORT``).
         threads: Threads per batch on a worker (default 1: one task per worker thread).
         timeout: How long to try to reach the scheduler at an address [s].
+        retries: Retries of a task that raised (Dask's ``submit(retries=...)``).
 
     Raises:
         OptionalDependencyError: dask.distributed is not installed.
         SchedulerError: The scheduler cannot be reached.
     """
 
-    def __init__(self, client: Any, threads: int = 1, timeout: float = 20.0):
+    def __init__(self, client: Any, threads: int = 1, timeout: float = 20.0, retries: int = 2):
         distributed = _distributed()
         self._own = isinstance(client, str)
         if self._own:
@@ -122,6 +234,7 @@ class DaskExecutor:
                 raise SchedulerError(f"Cannot reach the Dask scheduler at {client}: {err}") from err
         self.client = client
         self.threads = int(threads)
+        self.retries = int(retries)
 
     @property
     def slots(self) -> int:
@@ -132,25 +245,44 @@ class DaskExecutor:
         """One line for logs."""
         return f"dask: {self.client.scheduler_info()['address']} ({self.slots} worker thread(s))"
 
-    def map(self, tasks: Sequence[Task], progress: Progress) -> list[list[dict[str, Any]]]:
-        """Submit every task; call ``progress(n_runs)`` as each finishes; results in task order."""
+    def run(self, feeder: _Feeder, on_done: OnDone) -> None:
+        """Submit pieces (two per worker thread in flight); ``on_done(task, rows)`` as each finishes."""
         distributed = _distributed()
-        futures = [self.client.submit(run_task, task, pure=False) for task in tasks]
-        index = {fut.key: i for i, fut in enumerate(futures)}
-        results: dict[int, list[dict[str, Any]]] = {}
+        pending: dict[str, tuple[Any, Task]] = {}
+        queue = distributed.as_completed()
+
+        def submit() -> None:
+            while feeder and len(pending) < 2 * self.slots:
+                task = feeder.next()
+                fut = self.client.submit(run_piece, task, pure=False, retries=self.retries)
+                pending[fut.key] = (fut, task)
+                queue.add(fut)
+
         try:
-            for fut in distributed.as_completed(futures):
-                i = index[fut.key]
-                results[i] = fut.result()
-                progress(len(tasks[i].runs))
+            submit()
+            while pending:
+                fut = next(queue)
+                _, task = pending.pop(fut.key)
+                rows, seconds = fut.result()
+                fut.release()
+                feeder.done(task, seconds)
+                on_done(task, rows)
+                submit()
         except SmnnPinError:
             raise
-        except Exception as err:  # a worker died or the task raised something unexpected
+        except Exception as err:  # a task failed on every retry, or the cluster went away
             raise SchedulerError(f"A sweep task failed on the Dask cluster: {err!r}") from err
         finally:
-            for fut in futures:
-                fut.release()
-        return [results[i] for i in range(len(tasks))]
+            if pending:
+                futures = [f for f, _ in pending.values()]
+                try:
+                    self.client.cancel(futures)
+                except Exception:  # the cluster may be gone; nothing more to stop
+                    pass
+
+    def map(self, tasks: Sequence[Task], progress: Progress) -> list[list[dict[str, Any]]]:
+        """Submit every task whole; call ``progress(n_runs)`` as each finishes; results in task order."""
+        return _map(self, tasks, progress)
 
     def close(self) -> None:
         """Close the client if this executor opened it."""
@@ -177,12 +309,25 @@ def make_executor(executor: Any = None, *, workers: int | None = None, threads: 
 
 @dataclass
 class SweepResult:
-    """The table of a sweep (a row per run, in run order) and what produced it."""
+    """The table of a sweep (a row per run, in run order) and what produced it.
+
+    Attributes:
+        sweep: The sweep.
+        rows: The rows of the runs that finished, in run order.
+        executor: What ran them.
+        wall_time_s: Wall time of this call [s].
+        resumed: Rows found on disk at the start (``resume=True``).
+        paths: Files written (with ``out``).
+        complete: Every run of the sweep has a row.
+    """
 
     sweep: Sweep
     rows: list[dict[str, Any]]
     executor: str = ""
     wall_time_s: float = 0.0
+    resumed: int = 0
+    paths: dict[str, Path] = field(default_factory=dict)
+    complete: bool = True
 
     @property
     def columns(self) -> list[str]:
@@ -205,6 +350,11 @@ def run_sweep(
     threads: int | None = None,
     batch_size: int = MAX_BATCH,
     progress: bool = True,
+    out: str | Path | None = None,
+    resume: bool = False,
+    plots: bool = True,
+    piece_seconds: float = PIECE_SECONDS,
+    resume_hint: str | None = None,
 ) -> SweepResult:
     """Run every run of a sweep and gather the table.
 
@@ -216,27 +366,128 @@ def run_sweep(
         threads: Threads per batch (default: see :class:`LocalExecutor`, 1 on Dask).
         batch_size: Largest lockstep batch.
         progress: Show a progress bar over runs (tqdm, on stderr).
+        out: Folder to stream the finished rows to (Parquet parts, see
+            :mod:`~smnn_pin.studies.sweep.store`) and to write the outputs in
+            (:func:`~smnn_pin.studies.sweep.outputs.write_outputs`). It must be
+            new or empty unless ``resume``.
+        resume: Reuse the rows already in ``out`` (same sweep only) and run the rest.
+        plots: Write the PNG plots into ``out``.
+        piece_seconds: Target wall time of one piece of work [s].
+        resume_hint: How to resume, for the interrupt message (default: this call).
 
     Returns:
         The table.
+
+    Raises:
+        ConfigurationError: Bad options; ``out`` not writable, not empty without
+            ``resume``, or holding another sweep.
+        Interrupted: SIGINT or SIGTERM; with ``out``, the table and summary of
+            the finished runs were written first.
     """
     from tqdm import tqdm
 
+    from . import store
+
     runs = sweep.runs()
-    _validate(runs)
-    ex = make_executor(executor, workers=workers, threads=threads)
+    ids = [store.run_id(r) for r in runs]
+    if resume and out is None:
+        raise ConfigurationError("resume=True needs the sweep's output folder (out=...)")
+    if batch_size < 1:
+        raise ConfigurationError(f"batch_size must be >= 1, got {batch_size}")
+    out = None if out is None else Path(out)
+    parts = store.PartStore(out) if out is not None else None
+    sid = store.prepare(out, sweep, resume) if out is not None else ""
+    done: dict[int, dict[str, Any]] = {}
+    if parts is not None and resume:
+        stored, notes = parts.read(sid)
+        for note in notes:
+            print(f"smnn-pin sweep: {note}", file=sys.stderr)
+        done = store.select(stored, runs, ids)
+    resumed = len(done)
+    todo = [r for r in runs if r.run not in done]
+    _validate(todo)
+    start = time.perf_counter()
+    described = ""
+    bar = tqdm(total=len(runs), initial=resumed, unit="run", disable=not progress, desc="sweep", smoothing=0)
+
+    def on_done(task: Task, rows: list[dict[str, Any]]) -> None:
+        rows = [{"run": r["run"], "run_id": ids[r["run"]], **r} for r in rows]
+        if parts is not None:
+            parts.write(rows, sid)
+        for row in rows:
+            done[row["run"]] = row
+        bar.update(len(task.runs))
+
     try:
-        described = ex.describe()
-        tasks = plan(runs, slots=ex.slots, batch_size=batch_size, threads=ex.threads)
-        start = time.perf_counter()
-        with tqdm(total=len(runs), unit="run", disable=not progress, desc="sweep", smoothing=0) as bar:
-            parts = ex.map(tasks, bar.update)
-        wall = time.perf_counter() - start
+        with sigterm_raises():
+            try:
+                if todo:
+                    ex = make_executor(executor, workers=workers, threads=threads)
+                    try:
+                        described = ex.describe()
+                        tasks = plan(todo, slots=ex.slots, batch_size=batch_size, threads=ex.threads)
+                        ex.run(_Feeder(tasks, piece_seconds, batch_size), on_done)
+                    finally:
+                        if isinstance(ex, DaskExecutor):
+                            ex.close()
+            except KeyboardInterrupt as err:
+                with shielded():
+                    bar.close()
+                    interrupted = as_interrupted(err)
+                    kept = _finish(sweep, runs, ids, done, parts, out, described, start, resumed, False, sid)
+                    hint = resume_hint or f"run_sweep(..., out={str(out)!r}, resume=True)"
+                    name = "SIGINT" if interrupted.signum == 2 else "SIGTERM"
+                    where = (
+                        f"; table and summary in {out}; resume with: {hint}"
+                        if out is not None
+                        else " (no out folder: nothing written)"
+                    )
+                    interrupted.message = (
+                        f"sweep interrupted by {name}: {len(kept.rows)} of {len(runs)} runs kept{where}"
+                    )
+                    interrupted.args = (interrupted.message,)
+                raise interrupted from None
     finally:
-        if isinstance(ex, DaskExecutor):
-            ex.close()
-    rows = sorted((row for part in parts for row in part), key=lambda r: r["run"])
-    return SweepResult(sweep, rows, described, wall)
+        bar.close()
+    return _finish(sweep, runs, ids, done, parts, out, described, start, resumed, plots, sid)
+
+
+def _finish(
+    sweep: Sweep,
+    runs: Sequence[Run],
+    ids: Sequence[str],
+    done: dict[int, dict[str, Any]],
+    parts: Any,
+    out: Path | None,
+    described: str,
+    start: float,
+    resumed: int,
+    plots: bool,
+    sid: str,
+) -> SweepResult:
+    """The result from the rows (read back from the parts when there are parts), files written."""
+    from .outputs import write_outputs
+
+    rows = [done[n] for n in sorted(done)]
+    if parts is not None:
+        from . import store
+
+        stored, notes = parts.read(sid)
+        for note in notes:
+            print(f"smnn-pin sweep: {note}", file=sys.stderr)
+        by_run = store.select(stored, runs, ids)
+        rows = [by_run[n] for n in sorted(by_run)]
+    result = SweepResult(
+        sweep,
+        rows,
+        described or "nothing to run",
+        time.perf_counter() - start,
+        resumed=resumed,
+        complete=len(rows) == sweep.size,
+    )
+    if out is not None:
+        result.paths = write_outputs(result, out, plots=plots and bool(rows), sweep_id=sid)
+    return result
 
 
 def _validate(runs: Sequence[Run]) -> None:

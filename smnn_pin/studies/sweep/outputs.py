@@ -48,22 +48,35 @@ def read_table(path: Path) -> list[dict[str, Any]]:
     return rows
 
 
+#: Columns of text (never parsed as numbers; a run id may look like one).
+TEXT_COLUMNS = ("divergence", "mode", "phases", "run_id", "error")
+
+
 def _parse_cell(key: str, text: str) -> Any:
+    if key in TEXT_COLUMNS:
+        return text
     if key == "diverged":
         return text == "True"
     if key in ("run", "seed", "case", "hidden"):
         return int(text)
     if text == "":
-        return float("nan") if key not in ("divergence", "mode", "phases") else ""
+        return float("nan")
     try:
         return float(text)
     except ValueError:
         return text
 
 
-def write_outputs(result: SweepResult, out: Path, plots: bool = True) -> dict[str, Path]:
-    """Write ``runs.csv``, ``summary.md``, ``summary.json``, ``sweep.json`` and the plots into ``out``."""
+def write_outputs(
+    result: SweepResult, out: Path, plots: bool = True, sweep_id: str | None = None
+) -> dict[str, Path]:
+    """Write ``runs.csv``, ``summary.md``, ``summary.json``, ``sweep.json`` and the plots into ``out``.
+
+    ``sweep.json`` records the sweep, its id (``sweep_id``, for resuming), what
+    ran it, and whether every run has a row (``complete``).
+    """
     from ...results import write_json
+    from .store import sweep_id as make_sweep_id
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -76,7 +89,14 @@ def write_outputs(result: SweepResult, out: Path, plots: bool = True) -> dict[st
     paths["sweep"] = out / "sweep.json"
     write_json(
         paths["sweep"],
-        {**result.sweep.to_dict(), "executor": result.executor, "wall_time_s": result.wall_time_s},
+        {
+            **result.sweep.to_dict(),
+            "sweep_id": sweep_id or make_sweep_id(result.sweep),
+            "complete": result.complete,
+            "rows": len(result.rows),
+            "executor": result.executor,
+            "wall_time_s": result.wall_time_s,
+        },
     )
     if plots:
         for name, fig in figures(result).items():

@@ -1,0 +1,209 @@
+"""Streamed sweep results: run ids, append-only Parquet parts, and the checks of an output folder.
+
+A sweep writing to a folder ``OUT`` keeps its finished rows in ``OUT/parts/``:
+one Parquet file per finished task, written as the task completes (to a
+temporary name, fsynced, then renamed, so a part is either whole or absent).
+The table, summary and plots are built from the parts, whether the sweep ran
+to its end, was interrupted, or was resumed.
+
+* :func:`run_id`: a run's stable id, a hash of its full scenario (the same
+  scenario gives the same id in any process, on any machine).
+* :func:`sweep_id`: the same for the whole sweep (base scenario and axes).
+* :class:`PartStore`: writes parts and reads them back; a part that cannot be
+  read whole (cut off mid-write, damaged) is moved to ``OUT/parts/dropped/``
+  and reported, never half-read, and its runs are run again on resume.
+* :func:`prepare`: the folder rules: a new sweep needs an empty or new folder;
+  ``resume`` needs the same sweep (``OUT/sweep.json``) and reuses its parts.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import uuid
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+from ...exceptions import ConfigurationError
+from ...results import _clean
+from .spec import Run, Sweep
+
+#: Subfolder of the parts.
+PARTS = "parts"
+#: Subfolder of the parts that could not be read.
+DROPPED = "dropped"
+#: File that describes the sweep in its folder.
+SWEEP_FILE = "sweep.json"
+
+
+def _digest(data: Any) -> str:
+    text = json.dumps(_clean(data), sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def run_id(run: Run) -> str:
+    """A run's stable id: 16 hex digits of the SHA-256 of its scenario's JSON form."""
+    return _digest(run.scenario.to_dict())
+
+
+def sweep_id(sweep: Sweep) -> str:
+    """A sweep's stable id: the same hash over its base scenario and axes."""
+    d = sweep.to_dict()
+    return _digest({"base": d["base"], "axes": d["axes"]})
+
+
+def _pyarrow() -> Any:
+    import pyarrow
+    import pyarrow.parquet
+
+    return pyarrow
+
+
+def check_writable(path: Path, what: str = "--out") -> None:
+    """Refuse an output folder that cannot be created or written, before any work starts.
+
+    Raises:
+        ConfigurationError: Names the folder and the reason.
+    """
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / f".write-test-{uuid.uuid4().hex[:8]}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        raise ConfigurationError(
+            f"Cannot write to the output folder {what} {path}: {err.strerror or err}"
+        ) from err
+
+
+class PartStore:
+    """The parts of one sweep folder: write a finished task's rows, read every whole part back.
+
+    Args:
+        out: The sweep's output folder (parts go to ``out/parts``).
+    """
+
+    def __init__(self, out: Path):
+        self.out = Path(out)
+        self.dir = self.out / PARTS
+
+    def write(self, rows: Sequence[dict[str, Any]], sweep: str) -> Path:
+        """Write rows as one new part (temporary name, fsync, rename, fsync of the folder)."""
+        pa = _pyarrow()
+        self.dir.mkdir(parents=True, exist_ok=True)
+        first = min(int(r["run"]) for r in rows)
+        name = f"part-{first:07d}-{uuid.uuid4().hex[:8]}.parquet"
+        table = pa.Table.from_pylist(list(rows))
+        table = table.replace_schema_metadata({"smnn_pin.sweep_id": sweep, "smnn_pin.rows": str(len(rows))})
+        tmp = self.dir / f".{name}.tmp"
+        pa.parquet.write_table(table, tmp)
+        with tmp.open("rb+") as fh:
+            os.fsync(fh.fileno())
+        final = self.dir / name
+        os.replace(tmp, final)
+        fd = os.open(self.dir, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        return final
+
+    def parts(self) -> list[Path]:
+        """The part files (complete names only; temporary files are never parts)."""
+        return sorted(self.dir.glob("part-*.parquet")) if self.dir.is_dir() else []
+
+    def read(self, sweep: str | None = None) -> tuple[list[dict[str, Any]], list[str]]:
+        """Rows of every whole part, and one note per part dropped.
+
+        A part that does not read whole, or whose row count or sweep id is not
+        the one written in it, is moved to ``parts/dropped/``. Leftover
+        temporary files (a write cut off before its rename) are deleted.
+        """
+        pa = _pyarrow()
+        rows: list[dict[str, Any]] = []
+        notes: list[str] = []
+        for tmp in self.dir.glob(".part-*.tmp") if self.dir.is_dir() else ():
+            tmp.unlink(missing_ok=True)
+        for path in self.parts():
+            try:
+                table = pa.parquet.read_table(path)
+                meta = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items()}
+                if int(meta.get("smnn_pin.rows", -1)) != table.num_rows:
+                    raise ValueError(f"{table.num_rows} rows, {meta.get('smnn_pin.rows')} written")
+                if sweep is not None and meta.get("smnn_pin.sweep_id") != sweep:
+                    raise ValueError("written by another sweep")
+                got = [{k: v for k, v in r.items() if v is not None} for r in table.to_pylist()]
+            except (OSError, ValueError, pa.ArrowException) as err:
+                dropped = self.dir / DROPPED
+                dropped.mkdir(exist_ok=True)
+                os.replace(path, dropped / path.name)
+                notes.append(f"dropped unreadable part {path.name} ({err}); its runs will be run again")
+                continue
+            rows.extend(got)
+        return rows, notes
+
+
+def _differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    out = []
+    for key in sorted(set(old.get("axes", {})) | set(new.get("axes", {}))):
+        a, b = old.get("axes", {}).get(key), new.get("axes", {}).get(key)
+        if a != b:
+            out.append(f"axis {key}: {a} there, {b} here")
+    base_old, base_new = old.get("base", {}), new.get("base", {})
+    for key in sorted(set(base_old) | set(base_new)):
+        if base_old.get(key) != base_new.get(key):
+            out.append(f"{key}: {base_old.get(key)!r} there, {base_new.get(key)!r} here")
+    return out
+
+
+def prepare(out: Path, sweep: Sweep, resume: bool) -> str:
+    """Check the folder for this sweep and write its ``sweep.json``; returns the sweep id.
+
+    Raises:
+        ConfigurationError: ``out`` cannot be written; ``out`` is not empty and
+            ``resume`` is off; ``resume`` on a folder of another sweep (the
+            message lists what differs) or of something that is not a sweep.
+    """
+    from ...results import write_json
+
+    out = Path(out)
+    sid = sweep_id(sweep)
+    nonempty = out.is_dir() and any(out.iterdir())
+    if out.exists() and not out.is_dir():
+        raise ConfigurationError(f"The output folder {out} is a file")
+    if nonempty and not resume:
+        raise ConfigurationError(
+            f"The output folder {out} is not empty; pass --resume (resume=True) to finish the sweep "
+            "in it, or choose another --out (nothing is overwritten)"
+        )
+    if nonempty:
+        path = out / SWEEP_FILE
+        try:
+            old = json.loads(path.read_text())
+        except (OSError, ValueError) as err:
+            raise ConfigurationError(
+                f"Cannot resume in {out}: it has no readable {SWEEP_FILE}, so it is not a sweep's folder"
+            ) from err
+        if old.get("sweep_id") != sid:
+            diff = _differences(old, json.loads(json.dumps(_clean(sweep.to_dict()))))
+            raise ConfigurationError(
+                f"Cannot resume in {out}: it holds a different sweep ("
+                + ("; ".join(diff[:4]) or "another description")
+                + "); use another --out"
+            )
+    check_writable(out)
+    write_json(out / SWEEP_FILE, {**sweep.to_dict(), "sweep_id": sid, "complete": False})
+    return sid
+
+
+def select(rows: Iterable[dict[str, Any]], runs: Sequence[Run], ids: Sequence[str]) -> dict[int, dict]:
+    """The stored rows of these runs, by run number (a row counts only if its id is the run's)."""
+    by_id = {i: run.run for run, i in zip(runs, ids)}
+    out: dict[int, dict[str, Any]] = {}
+    for row in rows:
+        n = by_id.get(row.get("run_id", ""))
+        if n is not None and row.get("run") == n:
+            out[n] = row
+    return out
