@@ -160,12 +160,13 @@ def format_summary(metrics: dict[str, Any]) -> str:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``smnn-pin run``: one scenario, files to --out, a summary to stdout."""
-    from .results import save_result
+    from .results import check_writable, save_result
     from .scenario import run
 
     scenario = scenario_from_args(args)
-    result = run(scenario)
     out = Path(args.out)
+    check_writable(out)  # before the run, not after it
+    result = run(scenario)
     metrics = save_result(result, out)
     print(format_summary(metrics))
     print(f"wrote {out / 'metrics.json'} and {out / 'trajectory.npz'}")

@@ -88,3 +88,25 @@ def load_trajectory(path: Path) -> SimulationResult:
         divergence=meta["divergence"],
         wall_time_s=float(meta["wall_time_s"]),
     )
+
+
+def check_writable(path: Path, what: str = "--out") -> None:
+    """Refuse an output folder that cannot be created or written, before any work starts.
+
+    Raises:
+        ConfigurationError: Names the folder and the reason.
+    """
+    import uuid
+
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / f".write-test-{uuid.uuid4().hex[:8]}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        from .exceptions import ConfigurationError
+
+        raise ConfigurationError(
+            f"Cannot write to the output folder {what} {path}: {err.strerror or err}"
+        ) from err

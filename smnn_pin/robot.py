@@ -455,7 +455,8 @@ def _check_inertia(model: pin.Model, name: str, q: np.ndarray, urdf_path: Path |
     raise UnsupportedModelError(
         f"Robot {name}: links without inertial data: {what}; joint(s) "
         f"{[model.names[j] for j in joints]} move only massless links, so M(q) is singular. "
-        "Give each moving link an <inertial> with mass > 0 and a non-zero inertia, or lock those joints (--lock NAME, locked_joints=...)"
+        "Give each moving link an <inertial> with mass > 0 and a non-zero inertia, "
+        "or lock those joints (--lock NAME, locked_joints=...)"
     )
 
 

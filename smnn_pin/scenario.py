@@ -94,6 +94,8 @@ class Scenario:
     sensor: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ConfigurationError(f"seed must be a non-negative integer, got {self.seed!r}")
         make_sensor(self.sensor, self.seed)  # checks the sensor spec
         if self.case not in (1, 2):
             raise ConfigurationError(f"case must be 1 (no friction) or 2 (friction), got {self.case}")

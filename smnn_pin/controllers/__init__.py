@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import inspect
+import re
 from typing import Any, Callable
 
 from ..exceptions import ConfigurationError
@@ -35,7 +37,35 @@ def make_controller(name: str, robot: Robot, **options: Any) -> Controller:
     try:
         return REGISTRY[name](robot, **options)
     except TypeError as err:
-        raise ConfigurationError(f'Bad options for controller "{name}": {err}') from err
+        unknown = re.search(r"unexpected keyword argument '(\w+)'", str(err))
+        if unknown is None:
+            raise ConfigurationError(f'Bad options for controller "{name}": {err}') from err
+        option = unknown.group(1)
+        takers = [n for n in sorted(REGISTRY) if takes_option(REGISTRY[n], option)]
+        raise ConfigurationError(
+            f'Bad options for controller "{name}": it takes no option "{option}" '
+            f"(--{option.replace('_', '-')} on the command line); "
+            + (f"the controllers that take it: {', '.join(takers)}" if takers else "no controller takes it")
+        ) from err
+
+
+def takes_option(factory: Callable[..., Any], option: str) -> bool:
+    """Whether a registered factory takes a keyword option (following ``**options`` up the classes)."""
+    chain = (
+        [vars(c)["__init__"] for c in factory.__mro__ if "__init__" in vars(c)]
+        if isinstance(factory, type)
+        else [factory]
+    )
+    for fn in chain:
+        try:
+            params = inspect.signature(fn).parameters
+        except (TypeError, ValueError):
+            return False
+        if option in params and params[option].kind is not inspect.Parameter.POSITIONAL_ONLY:
+            return True
+        if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+            return False
+    return False
 
 
 # Registers smnn:weighted and nn:weighted (the zoo's inertia-weighted rule).

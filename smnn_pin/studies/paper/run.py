@@ -15,8 +15,9 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from ...exceptions import ConfigurationError, SmnnPinError
-from ...results import write_json
+from ...results import check_writable, write_json
 from ...scenario import PAPER_ROBOT
+from ..interrupts import as_interrupted, shielded
 from .animation import ANIMATION_FILE, ANIMATION_STUDY, export_animation
 from .studies import Study, paper_studies
 from .table import LOST_ERROR, results_markdown, summarize_study, table_windows
@@ -93,7 +94,7 @@ def run_paper(
             f"Controller(s) {missing} are not registered; registered: {sorted(REGISTRY)}"
         )
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    check_writable(out)
     jobs = []
     for st in chosen:
         sdir = out / st.name
@@ -113,11 +114,56 @@ def run_paper(
                 )
             )
     start = time.perf_counter()
-    records = run_jobs(jobs, workers=workers, progress=progress)
+    done: list[dict[str, Any] | None] = [None] * len(jobs)
+    stage = "studies"
+    try:
+        run_jobs(jobs, workers=workers, progress=progress, into=done)
+        records = [r for r in done if r is not None]
+        report = _report(chosen, records, out, horizon, n_seeds, jobs)
+        _animation(report, out, animation, fps)
+        stage = "practical"
+        report["practical"] = (
+            _run_practical(out, horizon, practical_seeds, practical_conditions, workers)
+            if practical
+            else None
+        )
+    except KeyboardInterrupt as err:
+        with shielded():
+            stop = as_interrupted(err)
+            records = [r for r in done if r is not None]
+            if stage == "studies":
+                ran = {r["study"] for r in records}
+                report = _report([s for s in chosen if s.name in ran], records, out, horizon, n_seeds, jobs)
+            report["practical"] = None
+            report["interrupted"] = {"signal": stop.signum, "finished": len(records), "runs": len(jobs)}
+            _write_report(report, out, start, workers, len(jobs))
+            name = "SIGINT" if stop.signum == 2 else "SIGTERM"
+            what = (
+                f"{len(records)} of {len(jobs)} runs kept"
+                if stage == "studies"
+                else f"all {len(jobs)} study runs kept, the practical-SMNN section stopped"
+            )
+            stop.message = (
+                f"paper interrupted by {name}: {what} (run folders under {out}/<study>/, partial "
+                f"table in {out}/results.md); run it again for the whole report"
+            )
+        raise stop from None
+    _write_report(report, out, start, workers, len(jobs))
+    return report
+
+
+def _report(
+    chosen: Sequence[Study],
+    records: Sequence[dict[str, Any]],
+    out: Path,
+    horizon: float,
+    n_seeds: int,
+    jobs: Sequence[Job],
+) -> dict[str, Any]:
+    """The report of the studies' records (the practical section and animation are added after)."""
     by_study: dict[str, list[dict[str, Any]]] = {}
     for rec in records:
-        rec["path"] = os.path.relpath(rec["path"], out)
-        by_study.setdefault(rec["study"], []).append(rec)
+        by_study.setdefault(rec["study"], []).append({**rec, "path": os.path.relpath(rec["path"], out)})
     report: dict[str, Any] = {
         "robot": PAPER_ROBOT,
         "horizon": horizon,
@@ -146,6 +192,12 @@ def run_paper(
                 "summary": summarize_study(recs, nv),
             }
         )
+    return report
+
+
+def _animation(report: dict[str, Any], out: Path, animation: bool, fps: float) -> None:
+    """Export the animation of :data:`ANIMATION_STUDY` into the report (if asked and it ran)."""
+    by_study = {st["name"]: st["runs"] for st in report["studies"]}
     report["animation"] = None
     if animation and ANIMATION_STUDY in by_study:
         rec = by_study[ANIMATION_STUDY][0]
@@ -158,14 +210,21 @@ def run_paper(
             if path is None:
                 report["animation_note"] = "smnn_pin.viz.export_html is not available: no animation written"
         report["animation"] = ANIMATION_FILE if path is not None else None
-    report["practical"] = (
-        _run_practical(out, horizon, practical_seeds, practical_conditions, workers) if practical else None
-    )
+
+
+def _write_report(report: dict[str, Any], out: Path, start: float, workers: int | None, n_jobs: int) -> None:
+    """``results.json`` and ``results.md`` (marked when interrupted)."""
     report["wall_time_s"] = time.perf_counter() - start
-    report["workers"] = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
+    report["workers"] = max(1, min(workers or os.cpu_count() or 1, n_jobs))
     write_json(out / "results.json", report)
-    (out / "results.md").write_text(full_markdown(report))
-    return report
+    text = full_markdown(report)
+    stop = report.get("interrupted")
+    if stop:
+        text = (
+            f"**Interrupted**: {stop['finished']} of {stop['runs']} runs finished; "
+            "this report has only those.\n\n" + text
+        )
+    (out / "results.md").write_text(text)
 
 
 def full_markdown(report: dict[str, Any]) -> str:

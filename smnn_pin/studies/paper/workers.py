@@ -6,9 +6,8 @@ module's path (``smnn_pin.studies.paper.workers``).
 
 from __future__ import annotations
 
-import multiprocessing
 import os
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import Future, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -16,6 +15,7 @@ from typing import Any, Sequence
 from ...exceptions import ConfigurationError
 from ...results import save_result
 from ...scenario import Scenario, run
+from ..interrupts import worker_pool
 from .table import run_status, table_metrics
 
 
@@ -67,13 +67,23 @@ def _init_worker() -> None:
         os.environ.setdefault(var, "1")
 
 
-def run_jobs(jobs: Sequence[Job], workers: int | None = None, progress: bool = True) -> list[dict[str, Any]]:
+def run_jobs(
+    jobs: Sequence[Job],
+    workers: int | None = None,
+    progress: bool = True,
+    into: list[dict[str, Any] | None] | None = None,
+) -> list[dict[str, Any]]:
     """Run jobs in spawned worker processes (in this process if ``workers == 1``).
+
+    The workers ignore SIGINT and are killed at once when an interrupt (or an
+    error) leaves the pool (:func:`~smnn_pin.studies.interrupts.worker_pool`).
 
     Args:
         jobs: The jobs.
         workers: Number of processes (default: all cores, at most one per job).
         progress: Show a tqdm progress bar on stderr.
+        into: A list as long as ``jobs`` that receives each record as it
+            finishes (what finished is still there after an interrupt).
 
     Returns:
         The records, in the order of ``jobs``.
@@ -89,27 +99,22 @@ def run_jobs(jobs: Sequence[Job], workers: int | None = None, progress: bool = T
         raise ConfigurationError(f"workers must be >= 1, got {workers}")
     workers = max(1, min(workers, len(jobs)))
     bar = tqdm(total=len(jobs), desc="paper runs", unit="run", disable=not progress, dynamic_ncols=True)
-    records: list[dict[str, Any] | None] = [None] * len(jobs)
+    records: list[dict[str, Any] | None] = [None] * len(jobs) if into is None else into
     try:
         if workers == 1:
             for i, job in enumerate(jobs):
                 records[i] = run_job(job)
                 bar.update()
         else:
-            ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker) as pool:
+            with worker_pool(workers, _init_worker) as pool:
                 futures: dict[Future[dict[str, Any]], int] = {
                     pool.submit(run_job, job): i for i, job in enumerate(jobs)
                 }
-                try:
-                    for fut in as_completed(futures):
-                        records[futures[fut]] = fut.result()
-                        rec = records[futures[fut]]
-                        bar.set_postfix_str(f"{rec['study']} seed {rec['seed']}: {rec['status']}")  # type: ignore[index]
-                        bar.update()
-                except BaseException:
-                    pool.shutdown(wait=True, cancel_futures=True)
-                    raise
+                for fut in as_completed(futures):
+                    records[futures[fut]] = fut.result()
+                    rec = records[futures[fut]]
+                    bar.set_postfix_str(f"{rec['study']} seed {rec['seed']}: {rec['status']}")  # type: ignore[index]
+                    bar.update()
     finally:
         bar.close()
     return [r for r in records if r is not None]

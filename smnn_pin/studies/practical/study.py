@@ -21,7 +21,6 @@ went around; the same rule as ``smnn-pin paper``'s table).
 from __future__ import annotations
 
 import math
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Sequence
@@ -197,8 +196,11 @@ def run_records(job_list: Sequence[Job], workers: int = 2) -> list[dict[str, Any
         raise ConfigurationError(f"workers must be an integer >= 1, got {workers!r}")
     if workers == 1:
         return [run_record(j) for j in job_list]
-    with ProcessPoolExecutor(workers) as pool:
-        return list(pool.map(run_record, job_list))
+    from ..interrupts import worker_pool
+
+    with worker_pool(workers) as pool:  # workers leave Ctrl-C to us and die with us
+        futures = [pool.submit(run_record, job) for job in job_list]
+        return [fut.result() for fut in futures]
 
 
 def summarize(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 from ...exceptions import ConfigurationError
-from ...results import _clean
+from ...results import _clean, check_writable
 from .spec import Run, Sweep
 
 #: Subfolder of the parts.
@@ -58,24 +58,6 @@ def _pyarrow() -> Any:
     import pyarrow.parquet
 
     return pyarrow
-
-
-def check_writable(path: Path, what: str = "--out") -> None:
-    """Refuse an output folder that cannot be created or written, before any work starts.
-
-    Raises:
-        ConfigurationError: Names the folder and the reason.
-    """
-    path = Path(path)
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / f".write-test-{uuid.uuid4().hex[:8]}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as err:
-        raise ConfigurationError(
-            f"Cannot write to the output folder {what} {path}: {err.strerror or err}"
-        ) from err
 
 
 class PartStore:

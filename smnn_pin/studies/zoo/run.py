@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import multiprocessing
 import time
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, wait
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Iterable, Sequence
@@ -13,7 +12,8 @@ import numpy as np
 
 from ...controllers.weighted import inertia_weights
 from ...exceptions import ConfigurationError
-from ...results import write_json
+from ...results import check_writable, write_json
+from ..interrupts import as_interrupted, shielded, worker_pool
 from .jobs import ZooJob, _nominal, check_jobs, run_job, zoo_jobs
 from .rows import compare_to_ct
 from .spec import CONTROLLERS, FINE_SUBSTEP, ZOO, ZOO_TS, ZooController, ZooRobot
@@ -21,12 +21,21 @@ from .table import format_markdown
 
 
 def execute(
-    jobs: Sequence[ZooJob], out: str | None, workers: int = 2, progress: bool = True
+    jobs: Sequence[ZooJob],
+    out: str | None,
+    workers: int = 2,
+    progress: bool = True,
+    into: list[dict[str, Any] | None] | None = None,
 ) -> list[dict[str, Any]]:
-    """Run jobs in ``workers`` processes (1: in this process) with a progress bar; rows in job order."""
+    """Run jobs in ``workers`` processes (1: in this process) with a progress bar; rows in job order.
+
+    ``into`` (a list as long as ``jobs``) receives each row as it finishes, so
+    that what finished is still there when an interrupt stops the pool (its
+    workers are killed at once, see :func:`~smnn_pin.studies.interrupts.worker_pool`).
+    """
     from tqdm import tqdm
 
-    rows: list[dict[str, Any] | None] = [None] * len(jobs)
+    rows: list[dict[str, Any] | None] = [None] * len(jobs) if into is None else into
     bar = tqdm(total=len(jobs), desc="robot zoo", unit="run", disable=not progress)
     try:
         if workers <= 1:
@@ -35,8 +44,7 @@ def execute(
                 rows[i] = run_job(job, out)
                 bar.update()
         else:
-            ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            with worker_pool(workers) as pool:
                 pending: dict[Future[dict[str, Any]], int] = {
                     pool.submit(run_job, job, out): i for i, job in enumerate(jobs)
                 }
@@ -92,7 +100,7 @@ def run_zoo(
         raise ConfigurationError(f"cases must be 1 (no friction) and/or 2 (friction), got {cases}")
     robot_summaries = [_robot_summary(r) for r in robots]  # loads each robot here: bad names fail early
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    check_writable(out)
     jobs = zoo_jobs(robots, controllers, cases, horizon, seed, figures)
     if check:
         jobs += check_jobs(robots, horizon)
@@ -101,13 +109,49 @@ def run_zoo(
         range(len(jobs)), key=lambda i: (jobs[i].substep == FINE_SUBSTEP, jobs[i].case), reverse=True
     )
     start = time.perf_counter()
-    rows_sorted = execute([jobs[i] for i in order], str(out), workers, progress)
-    rows: list[dict[str, Any]] = [{}] * len(jobs)
-    for i, row in zip(order, rows_sorted):
-        rows[i] = row
+    done: list[dict[str, Any] | None] = [None] * len(jobs)
+    try:
+        execute([jobs[i] for i in order], str(out), workers, progress, into=done)
+    except KeyboardInterrupt as err:
+        with shielded():
+            stop = as_interrupted(err)
+            rows = [r for r in _job_order(done, order) if r is not None]
+            summary = _summary(rows, cases, horizon, seed, workers, start, controllers, robot_summaries)
+            summary["interrupted"] = {"signal": stop.signum, "finished": len(rows), "runs": len(jobs)}
+            _write(out, summary)
+            name = "SIGINT" if stop.signum == 2 else "SIGTERM"
+            stop.message = (
+                f"zoo interrupted by {name}: {len(rows)} of {len(jobs)} runs kept (their folders under "
+                f"{out}/runs/, the partial table in {out}/zoo.md); run it again for the whole table"
+            )
+        raise stop from None
+    rows = [r for r in _job_order(done, order) if r is not None]
+    summary = _summary(rows, cases, horizon, seed, workers, start, controllers, robot_summaries)
+    _write(out, summary)
+    return summary
+
+
+def _job_order(done: list[dict[str, Any] | None], order: list[int]) -> list[dict[str, Any] | None]:
+    """Rows of the jobs run in ``order`` (``done[k]`` is job ``order[k]``'s), back in job order."""
+    back: list[dict[str, Any] | None] = [None] * len(done)
+    for k, i in enumerate(order):
+        back[i] = done[k]
+    return back
+
+
+def _summary(
+    rows: list[dict[str, Any]],
+    cases: list[int],
+    horizon: float,
+    seed: int,
+    workers: int,
+    start: float,
+    controllers: list[ZooController],
+    robot_summaries: list[dict[str, Any]],
+) -> dict[str, Any]:
     zoo_rows = [r for r in rows if r["kind"] == "zoo"]
     compare_to_ct(zoo_rows)
-    summary = {
+    return {
         "settings": {
             "horizon": horizon,
             "cases": cases,
@@ -121,9 +165,18 @@ def run_zoo(
         "rows": zoo_rows,
         "check": [r for r in rows if r["kind"] == "check"],
     }
+
+
+def _write(out: Path, summary: dict[str, Any]) -> None:
     write_json(out / "zoo.json", summary)
-    (out / "zoo.md").write_text(format_markdown(summary))
-    return summary
+    text = format_markdown(summary)
+    stop = summary.get("interrupted")
+    if stop:
+        text = (
+            f"**Interrupted**: {stop['finished']} of {stop['runs']} runs finished; "
+            "this table has only those.\n\n" + text
+        )
+    (out / "zoo.md").write_text(text)
 
 
 def _robot_summary(entry: ZooRobot) -> dict[str, Any]:
