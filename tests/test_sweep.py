@@ -272,6 +272,14 @@ def test_table_csv_is_plain(local, tmp_path):
     path = write_table(local, tmp_path / "t.csv")
     header = path.read_text().splitlines()[0].split(",")
     assert header[:6] == ["run", "run_id", "controller", "lam", "seed", "payload"]
-    assert {"error", "mode", "rms_e", "max_e", "rms_tau", "peak_tau", "chattering", "eps_end", "diverged"} <= set(
-        header
-    )
+    assert {
+        "error",
+        "mode",
+        "rms_e",
+        "max_e",
+        "rms_tau",
+        "peak_tau",
+        "chattering",
+        "eps_end",
+        "diverged",
+    } <= set(header)
