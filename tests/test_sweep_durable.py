@@ -102,19 +102,20 @@ def _descendants(pid):
     return out
 
 
-def _interrupt(out, signum, to_group):
-    """Start the sweep in its own session, signal it once a part exists; what happened."""
+def _interrupt(out, signum, to_group, argv=None, pattern="parts/part-*.parquet"):
+    """Start the command in its own session, signal it once ``out/pattern`` exists; what happened."""
+    argv = argv or [*SWEEP_ARGS, "--workers", "2"]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "smnn_pin.cli", *SWEEP_ARGS, "--workers", "2", "--out", str(out)],
+        [sys.executable, "-m", "smnn_pin.cli", *argv, "--out", str(out)],
         start_new_session=True,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
     deadline = time.monotonic() + 120
-    while not list((out / "parts").glob("part-*.parquet")):
+    while not list(out.glob(pattern)):
         assert proc.poll() is None, proc.communicate()
-        assert time.monotonic() < deadline, "no part file after 120 s"
+        assert time.monotonic() < deadline, f"no {pattern} after 120 s"
         time.sleep(0.02)
     children = _descendants(proc.pid)
     assert len(children) >= 2  # the two workers (and multiprocessing's helper)
@@ -157,6 +158,62 @@ def test_interrupt_keeps_what_finished_and_resume_completes(tmp_path, reference,
     # resume (here, one worker) runs the rest: the uninterrupted table, row for row
     assert main([*SWEEP_ARGS, "--workers", "1", "--out", str(out), "--resume"]) == 0
     _same_rows(_table(out / "runs.csv"), _table(reference / "runs.csv"))
+
+
+@pytest.mark.parametrize(
+    "argv, pattern, signum, to_group",
+    [
+        (
+            [
+                "zoo",
+                "--robots",
+                "two_link_wai2003",
+                "--horizon",
+                "0.3",
+                "--no-figures",
+                "--no-check",
+                "--quiet",
+            ],
+            "runs/*/*/*/metrics.json",
+            signal.SIGINT,
+            True,
+        ),
+        (
+            [
+                "paper",
+                "--horizon",
+                "0.3",
+                "--seeds",
+                "1",
+                "--no-animation",
+                "--no-practical",
+                "--no-progress",
+            ],
+            "*/seed_*/metrics.json",
+            signal.SIGTERM,
+            False,
+        ),
+    ],
+)
+def test_zoo_and_paper_stop_promptly_and_keep_what_finished(tmp_path, argv, pattern, signum, to_group):
+    import json
+
+    out = tmp_path / argv[0]
+    rc, took, left, err = _interrupt(
+        out, signum, to_group, [*argv, "--workers" if argv[0] == "paper" else "--jobs", "2"], pattern
+    )
+    assert rc == 128 + signum, err
+    assert took < 5.0, f"took {took:.2f} s to stop"
+    assert left == [], f"processes left: {left}"
+    assert "Traceback" not in err
+    line = err.strip().splitlines()[-1]
+    assert line.startswith(f"smnn-pin: {argv[0]} interrupted by {signal.Signals(signum).name}: "), line
+    kept = int(line.split(": ")[2].split(" of ")[0])
+    report = json.loads((out / ("zoo.json" if argv[0] == "zoo" else "results.json")).read_text())
+    assert report["interrupted"]["finished"] == kept
+    rows = report["rows"] if argv[0] == "zoo" else [r for st in report["studies"] for r in st["runs"]]
+    assert len(rows) == kept
+    assert (out / ("zoo.md" if argv[0] == "zoo" else "results.md")).read_text().startswith("**Interrupted**")
 
 
 def test_truncated_part_is_dropped_on_resume_and_its_runs_rerun(tmp_path, reference, capsys):
