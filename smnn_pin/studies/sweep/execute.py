@@ -114,6 +114,8 @@ class _Feeder:
     def done(self, task: Task, seconds: float) -> None:
         per_run = max(seconds, 1e-6) / len(task.runs)
         self.per_run[task.batch] = per_run
+        if not math.isfinite(self.seconds):  # whole tasks: nothing to size
+            return
         old = self.size.get(task.batch, FIRST_PIECE)
         want = int(self.seconds / per_run)
         self.size[task.batch] = max(1, min(self.batch_size, want, 4 * old))
