@@ -150,7 +150,11 @@ def test_interrupt_keeps_what_finished_and_resume_completes(tmp_path, reference,
     # what finished is on disk: the table and summary of the kept runs, and their parts
     partial = _table(out / "runs.csv")
     assert len(partial) == kept
-    assert (out / "summary.md").read_text().startswith("# Sweep summary")
+    summary = (out / "summary.md").read_text()
+    assert (
+        summary.startswith("# Sweep summary")
+        and f"{kept} of {N_RUNS} runs (the others not run yet" in summary
+    )
     stored, notes = PartStore(out).read()
     assert notes == [] and sorted(r["run"] for r in stored) == [r["run"] for r in partial]
     full = {r["run"]: r for r in _table(reference / "runs.csv")}

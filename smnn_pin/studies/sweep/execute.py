@@ -396,6 +396,7 @@ def run_sweep(
         raise ConfigurationError("resume=True needs the sweep's output folder (out=...)")
     if batch_size < 1:
         raise ConfigurationError(f"batch_size must be >= 1, got {batch_size}")
+    _validate(runs)  # before the folder is touched: a bad option leaves nothing behind
     out = None if out is None else Path(out)
     parts = store.PartStore(out) if out is not None else None
     sid = store.prepare(out, sweep, resume) if out is not None else ""
@@ -407,7 +408,6 @@ def run_sweep(
         done = store.select(stored, runs, ids)
     resumed = len(done)
     todo = [r for r in runs if r.run not in done]
-    _validate(todo)
     start = time.perf_counter()
     described = ""
     bar = tqdm(total=len(runs), initial=resumed, unit="run", disable=not progress, desc="sweep", smoothing=0)
@@ -432,6 +432,8 @@ def run_sweep(
                     finally:
                         if isinstance(ex, DaskExecutor):
                             ex.close()
+                bar.close()
+                return _finish(sweep, runs, ids, done, parts, out, described, start, resumed, plots, sid)
             except KeyboardInterrupt as err:
                 with shielded():
                     bar.close()
@@ -451,7 +453,6 @@ def run_sweep(
                 raise interrupted from None
     finally:
         bar.close()
-    return _finish(sweep, runs, ids, done, parts, out, described, start, resumed, plots, sid)
 
 
 def _finish(

@@ -127,12 +127,18 @@ class PartStore:
         return rows, notes
 
 
+def _short(values: Any) -> str:
+    if isinstance(values, list) and len(values) > 6:
+        return f"[{values[0]}, {values[1]}, ..., {values[-1]}] ({len(values)} values)"
+    return repr(values) if values is not None else "none"
+
+
 def _differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
     out = []
     for key in sorted(set(old.get("axes", {})) | set(new.get("axes", {}))):
         a, b = old.get("axes", {}).get(key), new.get("axes", {}).get(key)
         if a != b:
-            out.append(f"axis {key}: {a} there, {b} here")
+            out.append(f"axis {key}: {_short(a)} there, {_short(b)} here")
     base_old, base_new = old.get("base", {}), new.get("base", {})
     for key in sorted(set(base_old) | set(base_new)):
         if base_old.get(key) != base_new.get(key):

@@ -48,6 +48,7 @@ def summarize(result: SweepResult) -> dict[str, Any]:
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
     summary: dict[str, Any] = {
         "sweep": result.sweep.to_dict(),
+        "rows": len(rows),
         "statistics": "median and 5th/95th percentiles over the runs that did not diverge",
         "by_controller": {c: summarize_rows([r for r in rows if r["controller"] == c]) for c in controllers},
         "by_axis": {},
@@ -82,10 +83,16 @@ def summary_markdown(summary: Mapping[str, Any]) -> str:
     metrics = [k for k in (first or {}) if k not in ("runs", "failed")]
     head = ["runs", "failed", *metrics]
     sw = summary["sweep"]
+    done = summary.get("rows", sw["runs"])
+    runs = (
+        f"{sw['runs']} runs"
+        if done == sw["runs"]
+        else f"{done} of {sw['runs']} runs (the others not run yet: --resume)"
+    )
     lines = [
         "# Sweep summary",
         "",
-        f"{sw['runs']} runs; axes: "
+        f"{runs}; axes: "
         + ", ".join(f"{k} ({len(v)})" for k, v in sw["axes"].items())
         + ". Cells: median [5th, 95th percentile] over the runs that did not diverge; "
         "e in rad (or m), torques in N m.",
