@@ -19,7 +19,17 @@ a row per run:
 * ``eps_end``: the SMNN bound eps at the end of the run (eps(10) for a 10 s
   horizon; empty for controllers without one);
 * ``diverged``, ``divergence``, ``t_end``, ``wall_time_s`` (a batch member's is
-  its share of the batch's loop time).
+  its share of the batch's loop time);
+* ``run_id`` (a hash of the run's full scenario, the same on any machine) and
+  ``error`` (empty; for a run that raised, the exception, with ``diverged``
+  true and ``divergence`` = ``error``).
+
+With ``out`` (the CLI's ``--out``), :func:`run_sweep` streams the rows of each
+finished piece of work to ``out/parts/`` as a Parquet part
+(:mod:`~smnn_pin.studies.sweep.store`), builds the outputs from the parts,
+resumes with ``resume=True`` (``--resume``), and on SIGINT/SIGTERM writes the
+table and summary of what finished before raising
+:class:`~smnn_pin.exceptions.Interrupted` (docs/tutorials/sweeps.md).
 
 Executors: :class:`LocalExecutor` (default; worker processes on this machine,
 no server) and :class:`DaskExecutor` (a ``dask.distributed`` cluster:
@@ -39,6 +49,7 @@ Modules, one idea each: :mod:`~smnn_pin.studies.sweep.spec` (axes, :class:`Sweep
 runs), :mod:`~smnn_pin.studies.sweep.rows` (a run's row), :mod:`~smnn_pin.studies.sweep.tasks`
 (planning; what workers run), :mod:`~smnn_pin.studies.sweep.execute` (executors,
 :func:`run_sweep`), :mod:`~smnn_pin.studies.sweep.summary`, :mod:`~smnn_pin.studies.sweep.plots`,
+:mod:`~smnn_pin.studies.sweep.store` (run ids, parts, the folder rules),
 :mod:`~smnn_pin.studies.sweep.outputs` (files) and :mod:`~smnn_pin.studies.sweep.cli`
 (``smnn-pin sweep``). Everything public is importable from here.
 """
@@ -47,18 +58,21 @@ from __future__ import annotations
 
 from .cli import AXIS_FLAGS, add_cli, cmd_sweep, sweep_from_args
 from .execute import (
+    PIECE_SECONDS,
     DaskExecutor,
     LocalExecutor,
     Progress,
     SchedulerError,
     SweepResult,
     make_executor,
+    run_piece,
     run_sweep,
 )
 from .outputs import read_table, write_outputs, write_table
 from .plots import figures
 from .rows import make_row, phase_bounds
 from .spec import AXES, AxisSpec, Run, Sweep, parse_values
+from .store import PartStore, run_id, sweep_id
 from .summary import SUMMARY_METRICS, summarize, summarize_rows, summary_markdown
 from .tasks import MAX_BATCH, Task, plan, run_task
 
@@ -66,10 +80,12 @@ __all__ = [
     "AXES",
     "AXIS_FLAGS",
     "MAX_BATCH",
+    "PIECE_SECONDS",
     "SUMMARY_METRICS",
     "AxisSpec",
     "DaskExecutor",
     "LocalExecutor",
+    "PartStore",
     "Progress",
     "Run",
     "SchedulerError",
@@ -85,11 +101,14 @@ __all__ = [
     "phase_bounds",
     "plan",
     "read_table",
+    "run_id",
+    "run_piece",
     "run_sweep",
     "run_task",
     "summarize",
     "summarize_rows",
     "summary_markdown",
+    "sweep_id",
     "sweep_from_args",
     "write_outputs",
     "write_table",

@@ -85,40 +85,44 @@ def run_piece(task: Task) -> tuple[list[dict[str, Any]], float]:
 
 
 class _Feeder:
-    """Cuts the planned tasks into pieces that take about ``seconds`` each (measured per kind).
+    """Cuts the planned tasks into pieces that take about ``seconds`` each.
 
-    Pieces of a planned task run the same way (batched or not) as the task;
-    a run's row does not depend on the batch it ran in.
+    The time per run is measured per planned task (its runs share a robot,
+    horizon, Ts and h): the first pieces have :data:`FIRST_PIECE` runs, later
+    ones as many as fit in ``seconds`` (growing at most fourfold a step). Pieces
+    of a planned task run the same way (batched or not) as the task; a run's
+    row does not depend on the batch it ran in.
     """
 
     def __init__(self, tasks: Sequence[Task], seconds: float, batch_size: int):
-        self.queue = deque((t, list(t.runs)) for t in tasks)
+        self.queue = deque((i, t, list(t.runs)) for i, t in enumerate(tasks))
         self.seconds = seconds
         self.batch_size = batch_size
-        self.per_run: dict[bool, float] = {}  # seconds per run, by Task.batch
-        self.size: dict[bool, int] = {}
+        self.size: dict[int, int] = {}  # planned task -> runs per piece
+        self.group: dict[int, int] = {}  # id(piece) -> planned task
 
     def __bool__(self) -> bool:
         return bool(self.queue)
 
     def next(self) -> Task:
-        task, runs = self.queue[0]
-        n = self.size.get(task.batch, FIRST_PIECE) if math.isfinite(self.seconds) else len(runs)
+        i, task, runs = self.queue[0]
+        n = self.size.get(i, FIRST_PIECE) if math.isfinite(self.seconds) else len(runs)
         piece, rest = runs[:n], runs[n:]
         if rest:
-            self.queue[0] = (task, rest)
+            self.queue[0] = (i, task, rest)
         else:
             self.queue.popleft()
-        return replace(task, runs=tuple(piece))
+        out = replace(task, runs=tuple(piece))
+        self.group[id(out)] = i
+        return out
 
     def done(self, task: Task, seconds: float) -> None:
-        per_run = max(seconds, 1e-6) / len(task.runs)
-        self.per_run[task.batch] = per_run
+        i = self.group.pop(id(task), -1)
         if not math.isfinite(self.seconds):  # whole tasks: nothing to size
             return
-        old = self.size.get(task.batch, FIRST_PIECE)
-        want = int(self.seconds / per_run)
-        self.size[task.batch] = max(1, min(self.batch_size, want, 4 * old))
+        per_run = max(seconds, 1e-6) / len(task.runs)
+        old = self.size.get(i, FIRST_PIECE)
+        self.size[i] = max(1, min(self.batch_size, int(self.seconds / per_run), 4 * old))
 
 
 class LocalExecutor:
@@ -374,7 +378,8 @@ def run_sweep(
             new or empty unless ``resume``.
         resume: Reuse the rows already in ``out`` (same sweep only) and run the rest.
         plots: Write the PNG plots into ``out``.
-        piece_seconds: Target wall time of one piece of work [s].
+        piece_seconds: Target wall time of one piece of work [s] (with ``out``;
+            without it, nothing is streamed and the planned tasks run whole).
         resume_hint: How to resume, for the interrupt message (default: this call).
 
     Returns:
@@ -428,7 +433,8 @@ def run_sweep(
                     try:
                         described = ex.describe()
                         tasks = plan(todo, slots=ex.slots, batch_size=batch_size, threads=ex.threads)
-                        ex.run(_Feeder(tasks, piece_seconds, batch_size), on_done)
+                        seconds = piece_seconds if out is not None else math.inf  # nothing to stream
+                        ex.run(_Feeder(tasks, seconds, batch_size), on_done)
                     finally:
                         if isinstance(ex, DaskExecutor):
                             ex.close()
