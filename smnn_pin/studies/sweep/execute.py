@@ -30,6 +30,7 @@ import sys
 import time
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, Future, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -41,7 +42,7 @@ from .tasks import MAX_BATCH, Task, _robot_cache, plan, run_task
 
 
 class SchedulerError(SmnnPinError):
-    """The Dask scheduler could not be reached or a task failed on the cluster."""
+    """The Dask scheduler could not be reached, a task failed on the cluster, or a local worker died."""
 
 
 Progress = Callable[[int], None]
@@ -180,7 +181,10 @@ class LocalExecutor:
                     done, _ = wait(pending, return_when=FIRST_COMPLETED)
                     for fut in done:
                         task = pending.pop(fut)
-                        rows, seconds = fut.result()
+                        try:
+                            rows, seconds = fut.result()
+                        except BrokenProcessPool as err:  # killed (OOM killer, kill -9) or crashed
+                            raise SchedulerError(f"A local worker process died ({err})") from err
                         feeder.done(task, seconds)
                         on_done(task, rows)
         finally:
@@ -440,6 +444,16 @@ def run_sweep(
                             ex.close()
                 bar.close()
                 return _finish(sweep, runs, ids, done, parts, out, described, start, resumed, plots, sid)
+            except SchedulerError as err:  # the executor is lost: keep what finished, say how to go on
+                if out is None:
+                    raise
+                with shielded():
+                    bar.close()
+                    kept = _finish(sweep, runs, ids, done, parts, out, described, start, resumed, False, sid)
+                    hint = resume_hint or f"run_sweep(..., out={str(out)!r}, resume=True)"
+                    raise SchedulerError(
+                        f"{err}; {len(kept.rows)} of {len(runs)} runs kept in {out}; resume with: {hint}"
+                    ) from err
             except KeyboardInterrupt as err:
                 with shielded():
                     bar.close()
