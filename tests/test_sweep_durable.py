@@ -164,6 +164,33 @@ def test_interrupt_keeps_what_finished_and_resume_completes(tmp_path, reference,
     _same_rows(_table(out / "runs.csv"), _table(reference / "runs.csv"))
 
 
+def test_a_local_worker_killed_stops_the_sweep_with_one_line_and_keeps_the_rows(tmp_path):
+    out = tmp_path / "sw"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "smnn_pin.cli", *SWEEP_ARGS, "--workers", "2", "--out", str(out)],
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while not list((out / "parts").glob("part-*.parquet")):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.02)
+    children = _descendants(proc.pid)
+    workers = [p for p in children if b"spawn_main" in Path(f"/proc/{p}/cmdline").read_bytes()]
+    os.kill(workers[0], signal.SIGKILL)  # as the OOM killer would
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2, err
+    assert "Traceback" not in err and err.count("\n") == 1, err
+    assert err.startswith("smnn-pin: error: A local worker process died (")
+    kept = int(err.split("; ")[1].split(" of ")[0])
+    assert err.strip().endswith(f"--out {out} --resume")
+    assert len(read_table(out / "runs.csv")) == kept
+    time.sleep(0.2)
+    assert [p for p in children if _alive(p)] == []
+
+
 @pytest.mark.parametrize(
     "argv, pattern, signum, to_group",
     [
