@@ -79,9 +79,9 @@ nav:
   - Tutorials:
       - Your own URDF: tutorials/own-urdf.md
       - Your own motion: tutorials/own-motion.md
+      - A sweep, locally and on Dask: tutorials/sweeps.md
       # integrator: after merging i14, i15, i13, add here, in this order:
       #   - Choosing a controller: tutorials/choosing-a-controller.md   (i15)
-      #   - A sweep, locally and on Dask: tutorials/sweeps.md      (i13)
   - The paper: paper.md
   - Studies:
       - Robot zoo: studies/zoo.md

@@ -226,12 +226,13 @@ def format_summary(metrics: dict[str, Any]) -> str:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``smnn-pin run``: one scenario, files to --out, a summary to stdout."""
-    from .results import save_result
+    from .results import check_writable, save_result
     from .scenario import run
 
     scenario = scenario_from_args(args)
-    result = run(scenario)
     out = Path(args.out)
+    check_writable(out)  # before the run, not after it
+    result = run(scenario)
     metrics = save_result(result, out)
     print(format_summary(metrics))
     print(f"wrote {out / 'metrics.json'} and {out / 'trajectory.npz'}")
@@ -271,18 +272,28 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``smnn-pin``."""
+    from .studies.interrupts import as_interrupted, sigterm_raises
+
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
+    args.argv = argv  # the command line, e.g. for the resume hint of an interrupted sweep
     try:
         if getattr(args, "scenario", None):
             from .scenario_file import apply_scenario_file
 
             apply_scenario_file(args.run_parser, args.scenario)
             args = parser.parse_args(argv)
-        return int(args.func(args))
+            args.argv = argv
+        with sigterm_raises():
+            return int(args.func(args))
     except SmnnPinError as err:
         print(f"smnn-pin: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as err:  # Ctrl-C or SIGTERM: one line, no traceback
+        stop = as_interrupted(err)
+        print(f"smnn-pin: {stop.message}", file=sys.stderr)
+        return stop.exit_code
 
 
 if __name__ == "__main__":

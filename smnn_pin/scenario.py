@@ -105,6 +105,8 @@ class Scenario:
     lock_values: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ConfigurationError(f"seed must be a non-negative integer, got {self.seed!r}")
         make_sensor(self.sensor, self.seed)  # checks the sensor spec
         if self.case not in (1, 2):
             raise ConfigurationError(f"case must be 1 (no friction) or 2 (friction), got {self.case}")
