@@ -5,10 +5,12 @@ plant's acceleration is ``ABA(q, q', tau - F(q') - TL(t))`` on the *true* model.
 The state is advanced by classical RK4 with a fixed step h while the torque is
 held (zero-order hold of the digital controller).
 
-Every ABA call uses Pinocchio's WORLD convention, the one its batched
-``abaInParallel`` uses, so that a member of a lockstep batch
-(:mod:`smnn_pin.batch`) reproduces the single run bit for bit (the two
-conventions differ by rounding, which chattering controllers amplify).
+The law is written once, over a leading member axis: :class:`PlantBatch`
+advances B plants of one robot together ((B, nq), (B, nv) states; one ABA call
+per RK4 stage, ``pin.aba`` for a batch of one, ``pin.abaInParallel`` per
+distinct true model for more, see :mod:`smnn_pin.dynamics`). :class:`Plant`
+describes one plant (its robot, friction, disturbance, events, limits); its
+:meth:`Plant.advance` is a batch of one.
 """
 
 from __future__ import annotations
@@ -19,30 +21,20 @@ from typing import Any, Sequence
 import numpy as np
 import pinocchio as pin
 
+from .checks import as_joint_vector, positive_joint_vector
+from .dynamics import ABA_CONVENTION, MIN_COLUMNS, BatchModel, ModelPools, model_key
 from .exceptions import ConfigurationError, ShapeError
 from .robot import Payload, Robot
 
-#: Convention of every ABA call (see the module docstring).
-ABA_CONVENTION = pin.Convention.WORLD
-
-
-def as_joint_vector(value: Any, nv: int, name: str, *, nonnegative: bool = True) -> np.ndarray:
-    """Broadcast a scalar or (nv,) value to a float (nv,) array, checking it.
-
-    Raises:
-        ShapeError: Not a scalar nor (nv,).
-        ConfigurationError: Not finite, or negative when ``nonnegative``.
-    """
-    arr = np.atleast_1d(np.asarray(value, dtype=float))
-    if arr.shape == (1,):
-        arr = np.full(nv, arr[0])
-    if arr.shape != (nv,):
-        raise ShapeError(name, f"() or ({nv},)", arr.shape)
-    if not np.all(np.isfinite(arr)):
-        raise ConfigurationError(f"{name} must be finite, got {arr.tolist()}")
-    if nonnegative and np.any(arr < 0):
-        raise ConfigurationError(f"{name} must be >= 0, got {arr.tolist()}")
-    return arr
+__all__ = [
+    "ABA_CONVENTION",
+    "Disturbance",
+    "Friction",
+    "PayloadEvent",
+    "Plant",
+    "PlantBatch",
+    "as_joint_vector",
+]
 
 
 @dataclass(frozen=True)
@@ -71,7 +63,7 @@ class Friction:
         return cls.create(nv, 12.0, 0.5)
 
     def torque(self, v: np.ndarray) -> np.ndarray:
-        """F(q') (nv,)."""
+        """F(q') for velocities of any leading shape ((nv,), or (B, nv) with (B, nv) coefficients)."""
         return self.viscous * v + self.coulomb * np.sign(v)
 
     def to_dict(self) -> dict[str, Any]:
@@ -102,11 +94,16 @@ class Disturbance:
             )
         return cls(as_joint_vector(amplitude, nv, "disturbance amplitude", nonnegative=False), omega, t_on)
 
+    @staticmethod
+    def law(amplitude: np.ndarray, omega: float, t: float) -> np.ndarray:
+        """TL = amplitude sin(omega t) once switched on; ``amplitude`` (nv,) or (B, nv)."""
+        return amplitude * np.sin(omega * t)
+
     def torque(self, t: float) -> np.ndarray | None:
         """TL(t) (nv,), or None before ``t_on``."""
         if t < self.t_on:
             return None
-        return self.amplitude * np.sin(self.omega * t)
+        return self.law(self.amplitude, self.omega, t)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form, for result files."""
@@ -186,11 +183,9 @@ class Plant:
                 )
             self.torque_limit = limit
         else:
-            limit = as_joint_vector(torque_limit, self.nv, "torque limit", nonnegative=False)
-            if np.any(limit <= 0):
-                raise ConfigurationError(f"torque limit must be > 0, got {limit.tolist()}")
-            self.torque_limit = limit
+            self.torque_limit = positive_joint_vector(torque_limit, self.nv, "torque limit")
         self._next_event = 0
+        self._one: PlantBatch | None = None
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
@@ -216,30 +211,20 @@ class Plant:
             self._next_event += 1
         return applied
 
-    def limit(self, tau: np.ndarray) -> np.ndarray:
-        """The torque the actuators apply (clipped per joint when limited)."""
-        if self.torque_limit is None:
-            return tau
-        return np.clip(tau, -self.torque_limit, self.torque_limit)
+    def batch_of_one(self) -> PlantBatch:
+        """This plant as a :class:`PlantBatch` of one (it reads this plant's robot as it is now)."""
+        if self._one is None:
+            self._one = PlantBatch([self])
+        return self._one
 
-    def external_torque(self, t: float, v: np.ndarray) -> np.ndarray | None:
-        """F(q') + TL(t), or None when both are absent."""
-        out = None
-        if self.friction is not None:
-            out = self.friction.torque(v)
-        if self.disturbance is not None:
-            tl = self.disturbance.torque(t)
-            if tl is not None:
-                out = tl if out is None else out + tl
-        return out
+    def limit(self, tau: np.ndarray) -> np.ndarray:
+        """The torque (nv,) the actuators apply (clipped per joint when limited)."""
+        return self.batch_of_one().limit(np.asarray(tau)[None])[0]
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """Q'' = ABA(q, q', tau - F(q') - TL(t)) on the true model."""
-        ext = self.external_torque(t, v)
-        tau_net = tau if ext is None else tau - ext
-        return pin.aba(self.robot.model, self.robot.data, q, v, tau_net, ABA_CONVENTION)
+        """Q'' = ABA(q, q', tau - F(q') - TL(t)) (nv,) on the true model."""
+        return self.batch_of_one().acceleration(t, q[None], v[None], tau[None])[0]
 
-    # ------------------------------------------------------------- integrate
     def advance(
         self, t0: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n_sub: int, h: float
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -248,56 +233,8 @@ class Plant:
         Returns:
             (q, v) at ``t0 + n_sub h``.
         """
-        if not self.robot.is_euclidean:
-            return self._advance_lie(t0, q, v, tau, n_sub, h)
-        model, data, aba, world = self.robot.model, self.robot.data, pin.aba, ABA_CONVENTION
-        smooth = self.friction is None and (
-            self.disturbance is None or t0 + n_sub * h <= self.disturbance.t_on
-        )
-        if smooth:  # no state- or time-dependent external torque: ABA directly
-
-            def acc(t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-                return aba(model, data, q, v, tau, world)
-
-        else:
-            acc = self.acceleration
-        h2, h6, hh2, hh6 = 0.5 * h, h / 6.0, 0.5 * h * h, h * h / 6.0
-        hh4 = 0.25 * h * h
-        for j in range(n_sub):
-            # Classical RK4 on (q' = v, v' = a) with the q stages folded:
-            # q2 = q + h/2 v, q3 = q2 + h^2/4 a1, q4 = q + h v + h^2/2 a2,
-            # q+ = q + h v + h^2/6 (a1 + a2 + a3). 24 vector operations per step.
-            t = t0 + j * h
-            a1 = acc(t, q, v, tau)
-            q2 = q + h2 * v
-            a2 = acc(t + h2, q2, v + h2 * a1, tau)
-            a3 = acc(t + h2, q2 + hh4 * a1, v + h2 * a2, tau)
-            qhv = q + h * v
-            a4 = acc(t + h, qhv + hh2 * a2, v + h * a3, tau)
-            q = qhv + hh6 * (a1 + a2 + a3)
-            v = v + h6 * (a1 + 2.0 * (a2 + a3) + a4)
-        return q, v
-
-    def _advance_lie(
-        self, t0: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n_sub: int, h: float
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """RK4 on the configuration manifold (continuous joints): stages via pin.integrate."""
-        model = self.robot.model
-        integ = pin.integrate
-        acc = self.acceleration
-        h2 = 0.5 * h
-        for j in range(n_sub):
-            t = t0 + j * h
-            a1 = acc(t, q, v, tau)
-            v2 = v + h2 * a1
-            a2 = acc(t + h2, integ(model, q, h2 * v), v2, tau)
-            v3 = v + h2 * a2
-            a3 = acc(t + h2, integ(model, q, h2 * v2), v3, tau)
-            v4 = v + h * a3
-            a4 = acc(t + h, integ(model, q, h * v3), v4, tau)
-            q = integ(model, q, (h / 6.0) * (v + 2.0 * (v2 + v3) + v4))
-            v = v + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
-        return q, v
+        qb, vb = self.batch_of_one().advance(t0, q[None], v[None], np.asarray(tau)[None], n_sub, h)
+        return qb[0], vb[0]
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form, for result files."""
@@ -313,3 +250,212 @@ class Plant:
             if isinstance(self.torque_limit_spec, (str, type(None)))
             else np.atleast_1d(self.torque_limit_spec).tolist(),
         }
+
+
+class PlantBatch:
+    """B plants of one robot advanced together: the plant's law, written once over the member axis.
+
+    Members may differ in friction, disturbance, payload events and torque limits;
+    they share the robot (configuration space). An absent option is a neutral row
+    (zero friction or amplitude, an infinite limit), and a member whose row is
+    neutral gets the numbers it would get alone.
+
+    Args:
+        plants: The members' plants (kept by reference: their robots carry the payloads).
+        threads: Threads of the batched ABA calls (B > 1).
+        min_columns: Fewest members per thread in a batched call.
+    """
+
+    def __init__(self, plants: Sequence[Plant], threads: int = 1, min_columns: int = MIN_COLUMNS):
+        if not plants:
+            raise ConfigurationError("A plant batch needs at least one plant")
+        self.plants = list(plants)
+        robot = self.plants[0].robot
+        self.nv, self.nq = robot.nv, robot.nq
+        self.euclidean = robot.is_euclidean
+        self.threads = threads
+        self.min_columns = min_columns
+        self.pools = ModelPools(threads)
+        b, nv = len(self.plants), self.nv
+        visc, coul = np.zeros((b, nv)), np.zeros((b, nv))
+        self.amp = np.zeros((b, nv))
+        self.omega = np.zeros(b)
+        self.t_on = np.full(b, np.inf)
+        self.tlim = np.full((b, nv), np.inf)
+        self.fric = np.zeros(b, dtype=bool)
+        for i, plant in enumerate(self.plants):
+            if plant.friction is not None:
+                self.fric[i] = True
+                visc[i], coul[i] = plant.friction.viscous, plant.friction.coulomb
+            if plant.disturbance is not None:
+                self.amp[i] = plant.disturbance.amplitude
+                self.omega[i] = plant.disturbance.omega
+                self.t_on[i] = plant.disturbance.t_on
+            if plant.torque_limit is not None:
+                self.tlim[i] = plant.torque_limit
+        self.friction = Friction(visc, coul)
+        self._refresh()
+
+    @property
+    def size(self) -> int:
+        """Members B."""
+        return len(self.plants)
+
+    def _refresh(self) -> None:
+        self.any_fric = bool(self.fric.any())
+        self.any_limit = bool(np.isfinite(self.tlim).any())
+        self.omegas = sorted({float(w) for w in self.omega[np.isfinite(self.t_on)]})
+        self.first_on = float(self.t_on.min()) if self.size else np.inf
+        self._groups: list[tuple[Any, Any]] | None = None
+        self._single = (
+            BatchModel(self.plants[0].robot.model, self.plants[0].robot.data) if self.size else None
+        )
+
+    def reset(self) -> None:
+        """Every plant back to its start (initial payload, no event applied)."""
+        for plant in self.plants:
+            plant.reset()
+        self._groups = None
+
+    def keep(self, mask: np.ndarray) -> None:
+        """Keep only the members where ``mask`` (B,) is True."""
+        idx = np.flatnonzero(mask)
+        self.plants = [self.plants[i] for i in idx]
+        self.friction = Friction(self.friction.viscous[idx], self.friction.coulomb[idx])
+        for name in ("amp", "omega", "t_on", "tlim", "fric"):
+            setattr(self, name, getattr(self, name)[idx])
+        self._refresh()
+
+    def next_event_time(self) -> float:
+        """Earliest pending payload event of any member (inf if none)."""
+        times = [
+            p.payload_events[p._next_event].t for p in self.plants if p._next_event < len(p.payload_events)
+        ]
+        return min(times, default=np.inf)
+
+    def apply_events(self, t: float) -> list[tuple[int, str]]:
+        """Apply the payload events due at or before ``t``; (member, label) of each."""
+        out = [(i, label) for i, plant in enumerate(self.plants) for label in plant.apply_events(t)]
+        if out:
+            self._groups = None
+        return out
+
+    def limit(self, tau: np.ndarray) -> np.ndarray:
+        """The torques (B, nv) the actuators apply (clipped per joint where limited)."""
+        if not self.any_limit:
+            return tau
+        return np.clip(tau, -self.tlim, self.tlim)
+
+    # ------------------------------------------------------------- dynamics
+    def _aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        if len(q) == 1:
+            return self._single.aba(q, v, tau)  # type: ignore[union-attr]
+        if self._groups is None:
+            by_key: dict[bytes, list[int]] = {}
+            for i, plant in enumerate(self.plants):
+                by_key.setdefault(model_key(plant.robot.model), []).append(i)
+            self._groups = [
+                (
+                    self.pools.pool(key, self.plants[pos[0]].robot.model),
+                    slice(None) if len(pos) == self.size else np.array(pos),
+                )
+                for key, pos in by_key.items()
+            ]
+        groups = self._groups
+        threads = self._threads_for
+        if len(groups) == 1:
+            out = np.empty(v.shape)
+            pin.abaInParallel(threads(len(out)), groups[0][0], q.T, v.T, tau.T, out.T)
+            return out
+        out = np.empty(v.shape)
+        for pool, pos in groups:
+            part = np.empty((len(pos), self.nv))
+            pin.abaInParallel(threads(len(pos)), pool, q[pos].T, v[pos].T, tau[pos].T, part.T)
+            out[pos] = part
+        return out
+
+    def _threads_for(self, columns: int) -> int:
+        return max(1, min(self.threads, columns // self.min_columns))
+
+    def _external(self, t: float, v: np.ndarray, dist: bool) -> np.ndarray | None:
+        """F(q') + TL(t) (B, nv), or None when no member has either now (``dist``: TL may be on)."""
+        ext = self.friction.torque(v) if self.any_fric else None
+        if dist and t >= self.first_on:
+            on = t >= self.t_on
+            tl = np.zeros(v.shape)
+            law = Disturbance.law
+            for w in self.omegas:
+                sel = on & (self.omega == w)
+                if sel.all():
+                    tl = law(self.amp, w, t)
+                elif sel.any():
+                    tl[sel] = law(self.amp[sel], w, t)
+            ext = tl if ext is None else ext + tl
+        return ext
+
+    def acceleration(
+        self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dist: bool = True
+    ) -> np.ndarray:
+        """Q'' = ABA(q, q', tau - F(q') - TL(t)) (B, nv) on each member's true model."""
+        ext = self._external(t, v, dist)
+        return self._aba(q, v, tau if ext is None else tau - ext)
+
+    def advance(
+        self, t0: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n_sub: int, h: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Integrate ``n_sub`` RK4 steps of size ``h`` from (q, v) (B, nq), (B, nv) at ``t0``, tau held."""
+        dist = bool(np.any(t0 + n_sub * h > self.t_on)) if self.omegas else False
+        if not self.any_fric and not dist:  # no state- or time-dependent external torque: ABA directly
+            aba = self._aba
+
+            def acc(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+                return aba(q, v, tau)
+
+        else:
+            accel = self.acceleration
+
+            def acc(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+                return accel(t, q, v, tau, dist)
+
+        if not self.euclidean:
+            return self._advance_lie(acc, t0, q, v, n_sub, h)
+        h2, h6, hh2, hh6 = 0.5 * h, h / 6.0, 0.5 * h * h, h * h / 6.0
+        hh4 = 0.25 * h * h
+        for j in range(n_sub):
+            # Classical RK4 on (q' = v, v' = a) with the q stages folded:
+            # q2 = q + h/2 v, q3 = q2 + h^2/4 a1, q4 = q + h v + h^2/2 a2,
+            # q+ = q + h v + h^2/6 (a1 + a2 + a3). 24 vector operations per step.
+            t = t0 + j * h
+            a1 = acc(t, q, v)
+            q2 = q + h2 * v
+            a2 = acc(t + h2, q2, v + h2 * a1)
+            a3 = acc(t + h2, q2 + hh4 * a1, v + h2 * a2)
+            qhv = q + h * v
+            a4 = acc(t + h, qhv + hh2 * a2, v + h * a3)
+            q = qhv + hh6 * (a1 + a2 + a3)
+            v = v + h6 * (a1 + 2.0 * (a2 + a3) + a4)
+        return q, v
+
+    def _advance_lie(
+        self, acc: Any, t0: float, q: np.ndarray, v: np.ndarray, n_sub: int, h: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """RK4 on the configuration manifold (continuous joints): stages via pin.integrate per member."""
+        model = self.plants[0].robot.model
+        integrate = pin.integrate
+
+        def integ(q: np.ndarray, dv: np.ndarray) -> np.ndarray:
+            return np.array([integrate(model, qi, dvi) for qi, dvi in zip(q, dv)])
+
+        h2 = 0.5 * h
+        for j in range(n_sub):
+            t = t0 + j * h
+            a1 = acc(t, q, v)
+            v2 = v + h2 * a1
+            a2 = acc(t + h2, integ(q, h2 * v), v2)
+            v3 = v + h2 * a2
+            a3 = acc(t + h2, integ(q, h2 * v2), v3)
+            v4 = v + h * a3
+            a4 = acc(t + h, integ(q, h * v3), v4)
+            q = integ(q, (h / 6.0) * (v + 2.0 * (v2 + v3) + v4))
+            v = v + (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+        return q, v

@@ -22,8 +22,9 @@ The exact sensor is ``sensor=None`` in :func:`~smnn_pin.simulate.simulate`
 
 from __future__ import annotations
 
+import copy
 import math
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -37,7 +38,9 @@ class LowPass:
     """First-order low-pass y' = 2 pi fc (x - y), exact for an input held over each step.
 
     ``y_k = y_{k-1} + (1 - exp(-2 pi fc dt)) (x_k - y_{k-1})``; the first call
-    returns its input (the filter starts at rest on the first value).
+    returns its input (the filter starts at rest on the first value). The law
+    is :meth:`step`, written over a leading member axis; the sensor and the
+    practical SMNN's velocity filter call it with their members' cutoffs.
 
     Args:
         cutoff_hz: Cutoff frequency fc > 0 in [Hz].
@@ -50,25 +53,41 @@ class LowPass:
         if isinstance(cutoff_hz, bool) or not (np.isfinite(cutoff_hz) and cutoff_hz > 0):
             raise ConfigurationError(f"Low-pass cutoff must be finite and > 0 [Hz], got {cutoff_hz!r}")
         self.cutoff_hz = float(cutoff_hz)
-        self._omega = 2.0 * math.pi * self.cutoff_hz
+        #: 2 pi fc [rad/s], as a (1,) member array.
+        self.omega = np.array([2.0 * math.pi * self.cutoff_hz])
         self.reset()
+
+    @staticmethod
+    def step(y: np.ndarray | None, x: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarray:
+        """One step of B filters: the new output (B, n).
+
+        Args:
+            y: The last outputs (B, n), or None (at rest: start on ``x``).
+            x: The inputs (B, n).
+            omega: 2 pi fc per member (B,) [rad/s].
+            dt: Time since the previous step [s] (<= 0: restart on ``x``).
+        """
+        if y is None or dt <= 0:
+            return np.array(x, dtype=float)
+        alpha = 1.0 - np.exp(-omega * dt)
+        return y + alpha[:, None] * (x - y)
 
     def reset(self) -> None:
         """Forget the state: the next call starts the filter on its input."""
         self._y: np.ndarray | None = None
 
     def __call__(self, x: np.ndarray, dt: float) -> np.ndarray:
-        """Filter one sample ``x`` taken ``dt`` [s] after the previous one."""
-        if self._y is None or dt <= 0:
-            self._y = np.array(x, dtype=float)
-        else:
-            alpha = 1.0 - math.exp(-self._omega * dt)
-            self._y = self._y + alpha * (x - self._y)
-        return self._y.copy()
+        """Filter one sample ``x`` (n,) taken ``dt`` [s] after the previous one (a batch of one)."""
+        self._y = self.step(self._y, np.asarray(x, dtype=float)[None], self.omega, dt)
+        return self._y[0].copy()
 
 
 class JointSensor:
-    """Encoder, velocity source, noise and low-pass (see the module docstring).
+    """Encoder, velocity source, noise and low-pass (see the module docstring), for B members.
+
+    Built by its constructor it holds one member; :meth:`stack` puts B sensors
+    (None: an exact one) into one object whose :meth:`measure` takes and gives
+    (B, nq), (B, nv) states, each member as its own sensor would, bit for bit.
 
     Args:
         counts_per_rev: Encoder counts per revolution (integer >= 2), or None (exact position).
@@ -80,6 +99,9 @@ class JointSensor:
     Raises:
         ConfigurationError: A bad option (named, with its value and the valid range).
     """
+
+    #: Per-member option arrays (leading member axis).
+    member_arrays = ("_res", "_fd", "_noise", "_omega", "_seeds")
 
     def __init__(
         self,
@@ -117,48 +139,93 @@ class JointSensor:
         self.velocity_noise = float(velocity_noise)
         self.filter = None if cutoff_hz is None else LowPass(cutoff_hz)
         self.seed = int(seed)
+        self._res = np.array([np.nan if self.resolution is None else self.resolution])
+        self._fd = np.array([velocity == "fd"])
+        self._noise = np.array([self.velocity_noise])
+        self._omega = np.array([0.0 if self.filter is None else self.filter.omega[0]])
+        self._seeds = np.array([self.seed])
+        self.size = 1
         self.reset()
+
+    @classmethod
+    def stack(cls, sensors: Sequence[JointSensor | None]) -> JointSensor:
+        """One sensor holding B members (None: an exact sensor), in order, reset."""
+        if not sensors:
+            raise ConfigurationError("Cannot stack zero sensors")
+        members = [JointSensor() if s is None else s for s in sensors]
+        out = copy.copy(members[0])
+        for name in cls.member_arrays:
+            setattr(out, name, np.concatenate([getattr(m, name) for m in members]))
+        out.size = len(members)
+        out.reset()
+        return out
 
     def reset(self) -> None:
         """Forget the previous sample and the filter; reseed the noise."""
-        self._rng = np.random.default_rng(self.seed)
+        self._rngs = [np.random.default_rng(int(sd)) for sd in self._seeds]
         self._t_prev: float | None = None
         self._q_prev: np.ndarray | None = None
-        if self.filter is not None:
-            self.filter.reset()
+        self._y: np.ndarray | None = None
+        self._quantized = np.flatnonzero(np.isfinite(self._res))
+        self._noisy = np.flatnonzero(self._noise > 0)
+        self._filtered = np.flatnonzero(self._omega > 0)
+
+    def keep(self, mask: np.ndarray) -> None:
+        """Keep only the members where ``mask`` (B,) is True."""
+        idx = np.flatnonzero(mask)
+        for name in self.member_arrays:
+            setattr(self, name, getattr(self, name)[idx])
+        self._rngs = [self._rngs[i] for i in idx]
+        if self._q_prev is not None:
+            self._q_prev = self._q_prev[idx]
+        if self._y is not None:
+            self._y = self._y[idx]
+        self.size = len(idx)
+        self._quantized = np.flatnonzero(np.isfinite(self._res))
+        self._noisy = np.flatnonzero(self._noise > 0)
+        self._filtered = np.flatnonzero(self._omega > 0)
 
     def quantize(self, q: np.ndarray) -> np.ndarray:
-        """Encoder reading of ``q``: the nearest multiple of the resolution (``q`` itself if exact)."""
-        if self.resolution is None:
-            return np.array(q, dtype=float)
-        return self.resolution * np.round(np.asarray(q) / self.resolution)
+        """Encoder readings of ``q`` (B, nq): nearest multiple of each resolution (exact members: q)."""
+        out = np.array(q, dtype=float)
+        rows = self._quantized
+        if rows.size:
+            res = self._res[rows, None]
+            out[rows] = res * np.round(out[rows] / res)
+        return out
 
     def measure(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Measured (q, q') at sample time ``t`` [s] from the true state.
+        """Measured (q, q') at sample time ``t`` [s] from the true states (B, nq), (B, nv).
 
         Returns:
-            (q_meas (nq,), v_meas (nv,)), fresh arrays.
+            (q_meas (B, nq), v_meas (B, nv)), fresh arrays.
         """
-        if (self.resolution is not None or self.velocity == "fd") and np.shape(q) != np.shape(v):
+        if (self._quantized.size or self._fd.any()) and np.shape(q)[-1] != np.shape(v)[-1]:
             raise ConfigurationError(
                 f"Encoder quantization and finite-difference velocity need nq == nv (no continuous "
                 f"joints), got q {np.shape(q)} and v {np.shape(v)}"
             )
         q_meas = self.quantize(q)
         dt = 0.0 if self._t_prev is None else t - self._t_prev
-        if self.velocity == "fd":
-            v_meas = np.zeros_like(q_meas) if dt <= 0 else (q_meas - self._q_prev) / dt
-        else:
-            v_meas = np.array(v, dtype=float)
-        if self.velocity_noise > 0:
-            v_meas = v_meas + self._rng.normal(0.0, self.velocity_noise, size=v_meas.shape)
-        if self.filter is not None:
-            v_meas = self.filter(v_meas, dt)
+        v_meas = np.array(v, dtype=float)
+        if self._fd.any():
+            fd = self._fd
+            v_meas[fd] = 0.0 if dt <= 0 else (q_meas[fd] - self._q_prev[fd]) / dt  # type: ignore[index]
+        for b in self._noisy:
+            v_meas[b] = v_meas[b] + self._rngs[b].normal(0.0, self._noise[b], size=v_meas.shape[1])
+        rows = self._filtered
+        if rows.size:
+            y_prev = None if self._y is None else self._y[rows]
+            y = LowPass.step(y_prev, v_meas[rows], self._omega[rows], dt)
+            if self._y is None:
+                self._y = np.zeros(v_meas.shape)
+            self._y[rows] = y
+            v_meas[rows] = y
         self._t_prev, self._q_prev = t, q_meas
         return q_meas, v_meas
 
     def config(self) -> dict[str, Any]:
-        """Plain-data description, for result files."""
+        """Plain-data description of the first member, for result files."""
         return {
             "type": "joint",
             "counts_per_rev": self.counts_per_rev,

@@ -5,6 +5,12 @@ reference, and its torque is held over [t_k, t_k + Ts) (zero-order hold) while
 the plant is integrated by RK4 with n = Ts/h substeps. All signals are stored
 at the samples, k = 0..N with N = horizon / Ts (the torque at t_N is computed
 and logged but not applied).
+
+One loop, :class:`Lockstep`, runs B members that share a robot, a horizon, Ts
+and h: states (B, nq), (B, nv), the controllers' batch-first ``compute``, the
+sensors' batch-first ``measure``, :class:`~smnn_pin.plant.PlantBatch`.
+:func:`simulate` is that loop with B = 1; :func:`smnn_pin.batch.simulate_batch`
+is the same loop with B > 1, so a batch member is its single run, bit for bit.
 """
 
 from __future__ import annotations
@@ -12,24 +18,27 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Collection, Protocol, Sequence
 
 import numpy as np
 
 from .controllers.base import Controller
 from .exceptions import ConfigurationError, ShapeError, SimulationDiverged
-from .plant import Plant
+from .plant import Plant, PlantBatch
 from .references import Reference, RefSample, RefTrajectory
 
 
 class Sensor(Protocol):
-    """What the controller measures of the plant state (encoder, filters, noise)."""
+    """What the controllers measure of the plant states (encoder, filters, noise), for B members."""
 
     def reset(self) -> None:
         """Forget internal state (filters, previous samples); reseed noise."""
 
     def measure(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Measured (q, v) at sample time ``t`` from the true state."""
+        """Measured (q, v) (B, nq), (B, nv) at sample time ``t`` from the true states."""
+
+    def keep(self, mask: np.ndarray) -> None:
+        """Keep only the members where ``mask`` (B,) is True."""
 
     def config(self) -> dict[str, Any]:
         """Plain-data description, for result files."""
@@ -122,6 +131,219 @@ def check_times(horizon: float, ts: float, substep: float) -> tuple[int, int]:
     return n, n_sub
 
 
+class Lockstep:
+    """The closed loop of B members sharing robot, horizon, Ts and h (``simulate`` is B = 1).
+
+    Args:
+        plants: The members' plants, batched.
+        groups: (controller, member ids): each controller object holds the members
+            ``ids`` (ascending) of one stack; every member is in one group.
+        sensor: Measurement model of all B members, or None (exact).
+        refs: (q_d, q_m, q_m', q_m'') sampled, each (N+1, R, nv) for R distinct references.
+        ref_idx: Reference of each member (B,).
+        t_arr: Sample times (N+1,).
+        n_sub: RK4 substeps per sample; h: their size [s].
+        q0, v0: Initial states (B, nq), (B, nv).
+        divergence_limit: As in :func:`simulate`.
+        full: Record q, v and the commanded torque too (else e, tau and ``log_names``).
+        log_names: Controller logs to record (None: all).
+
+    After :meth:`run`: ``e_log``, ``tau_log`` (N+1, B, nv), with ``full`` also ``q_log``,
+    ``v_log``, ``cmd_log``; ``logs`` (name -> (N+1, B, ...)), ``log_members``
+    (name -> members that have it), ``events`` per member, ``last`` (last sample
+    kept), ``k_fail``, ``divergence`` per member, ``wall`` [s].
+    """
+
+    def __init__(
+        self,
+        plants: PlantBatch,
+        groups: Sequence[tuple[Controller, np.ndarray]],
+        sensor: Sensor | None,
+        refs: tuple[np.ndarray, ...],
+        ref_idx: np.ndarray,
+        t_arr: np.ndarray,
+        n_sub: int,
+        h: float,
+        q0: np.ndarray,
+        v0: np.ndarray,
+        *,
+        divergence_limit: float = 1e3,
+        full: bool = True,
+        log_names: Collection[str] | None = None,
+    ):
+        self.plants = plants
+        self.groups = [(c, np.asarray(ids)) for c, ids in groups]
+        self.sensor = sensor
+        self.refs = refs
+        self.ref_idx = np.asarray(ref_idx)
+        self.t_arr = t_arr
+        self.n = len(t_arr) - 1
+        self.n_sub, self.h = n_sub, h
+        self.q, self.v = np.array(q0, dtype=float), np.array(v0, dtype=float)
+        self.B, self.nq, self.nv = self.q.shape[0], self.q.shape[1], self.v.shape[1]
+        self.limit = float(divergence_limit)
+        self.full = full
+        n1 = self.n + 1
+        self.e_log = np.full((n1, self.B, self.nv), np.nan)
+        self.tau_log = np.full((n1, self.B, self.nv), np.nan)
+        if full:
+            self.q_log = np.full((n1, self.B, self.nq), np.nan)
+            self.v_log = np.full((n1, self.B, self.nv), np.nan)
+            self.cmd_log = np.full((n1, self.B, self.nv), np.nan)
+        shapes: dict[str, tuple[int, ...]] = {}
+        self.log_members: dict[str, set[int]] = {}
+        for ctrl, ids in self.groups:
+            for name, shape in ctrl.log_shapes().items():
+                if log_names is None or name in log_names:
+                    shapes[name] = shape
+                    self.log_members.setdefault(name, set()).update(int(i) for i in ids)
+        self.logs = {name: np.full((n1, self.B, *shape), np.nan) for name, shape in shapes.items()}
+        self.events: list[list[tuple[float, str]]] = [[] for _ in range(self.B)]
+        self.active = np.arange(self.B)
+        self.last = np.full(self.B, self.n)
+        self.k_fail = np.full(self.B, self.n)
+        self.divergence: list[str | None] = [None] * self.B
+        self.wall = 0.0
+
+    # ------------------------------------------------------------ bookkeeping
+    def _layout(self) -> None:
+        """Where each group's members sit in the active arrays; the reference rows."""
+        act = self.active
+        self.pos = [
+            slice(None) if ids.size == act.size else np.searchsorted(act, ids) for _, ids in self.groups
+        ]
+        self.a_ref = self.ref_idx[act]
+        self.one_ref = bool(np.all(self.a_ref == self.a_ref[0])) if act.size else True
+
+    def _drop(self, dead: np.ndarray) -> None:
+        """Stop the active members flagged in ``dead`` (a mask over the active arrays)."""
+        keep = ~dead
+        gone = self.active[dead]
+        self.active = self.active[keep]
+        self.q, self.v = self.q[keep], self.v[keep]
+        self.plants.keep(keep)
+        if self.sensor is not None:
+            self.sensor.keep(keep)
+        groups = []
+        for ctrl, ids in self.groups:
+            mine = ~np.isin(ids, gone)
+            if mine.all():
+                groups.append((ctrl, ids))
+            elif mine.any():
+                ctrl.keep(mine)
+                groups.append((ctrl, ids[mine]))
+        self.groups = groups
+        self._layout()
+
+    def _sample(self, k: int) -> RefSample:
+        if self.one_ref:
+            r = self.a_ref[0]
+            return RefSample(*(arr[k, r : r + 1] for arr in self.refs))
+        return RefSample(*(arr[k][self.a_ref] for arr in self.refs))
+
+    def _diverged(self, peak: np.ndarray, what_fmt: str, k_last: int, k: int, prefix: str) -> bool:
+        bad = ~(peak < (self.limit if prefix == "state" else self.limit * 1e3))
+        if not bad.any():
+            return False
+        for i in np.flatnonzero(bad):
+            p = peak[i]
+            what = "is not finite" if not np.isfinite(p) else what_fmt.format(p)
+            b = self.active[i]
+            self.divergence[b] = (
+                f"state {what} (limit {self.limit:g})" if prefix == "state" else f"controller torque {what}"
+            )
+            self.last[b], self.k_fail[b] = k_last, k
+        self._drop(bad)
+        return True
+
+    # ----------------------------------------------------------------- loop
+    def run(self) -> Lockstep:
+        """Run the loop to the horizon (or until every member diverged)."""
+        plants, sensor, n, n_sub, h = self.plants, self.sensor, self.n, self.n_sub, self.h
+        self.active = np.arange(self.B)
+        self._layout()
+        plants.reset()
+        for ctrl, _ in self.groups:
+            ctrl.reset()
+        if sensor is not None:
+            sensor.reset()
+        names = frozenset(self.logs)
+        t_on = np.array([p.disturbance.t_on if p.disturbance is not None else np.inf for p in plants.plants])
+        dist_pending = np.isfinite(t_on)
+        next_dist = float(t_on.min()) if self.B else np.inf
+        next_event = plants.next_event_time()
+        state_limit2 = self.limit**2
+        torque_limit2 = (self.limit * 1e3) ** 2
+        start = time.perf_counter()
+        with np.errstate(all="ignore"):
+            for k, t in enumerate(self.t_arr.tolist()):
+                if not self.active.size:
+                    break
+                if t >= next_event - 1e-12:
+                    for i, label in plants.apply_events(t):
+                        self.events[self.active[i]].append((t, label))
+                    next_event = plants.next_event_time()
+                if t >= next_dist - 1e-12:
+                    now = dist_pending & (t >= t_on - 1e-12)
+                    for b in np.flatnonzero(now):
+                        if b in self.active:
+                            self.events[b].append((t, "disturbance on"))
+                    dist_pending &= ~now
+                    rest = t_on[dist_pending]
+                    next_dist = float(rest.min()) if rest.size else np.inf
+                q, v = self.q, self.v
+                if not np.vdot(q, q) + np.vdot(v, v) < state_limit2:
+                    qmax, vmax = np.abs(q).max(axis=1), np.abs(v).max(axis=1)
+                    peak = np.where(vmax > qmax, vmax, qmax)  # max(|q|.max(), |v|.max()), Python semantics
+                    if self._diverged(peak, "reached {:.3g}", k - 1, k, "state"):
+                        if not self.active.size:
+                            break
+                        plants = self.plants
+                        q, v = self.q, self.v
+                act = self.active
+                ref = self._sample(k)
+                if self.full:
+                    self.q_log[k, act] = q
+                    self.v_log[k, act] = v
+                if plants.euclidean:
+                    self.e_log[k, act] = ref.qm - q
+                else:
+                    ctrl0 = self.groups[0][0]
+                    self.e_log[k, act] = ctrl0.tracking_error(q, v, ref)[0]
+                qs, vs = (q, v) if sensor is None else sensor.measure(t, q, v)
+                if len(self.groups) == 1:
+                    ctrl, ids = self.groups[0]
+                    tau_c = ctrl.compute(t, qs, vs, ref)
+                    if names:
+                        for name, val in ctrl.log_values(names).items():
+                            if name in names:
+                                self.logs[name][k, ids] = val
+                else:
+                    tau_c = np.empty((act.size, self.nv))
+                    for (ctrl, ids), pos in zip(self.groups, self.pos):
+                        gref = ref if self.one_ref else RefSample(*(r[pos] for r in ref))
+                        tau_c[pos] = ctrl.compute(t, qs[pos], vs[pos], gref)
+                        if names:
+                            for name, val in ctrl.log_values(names).items():
+                                if name in names:
+                                    self.logs[name][k, ids] = val
+                if self.full:
+                    self.cmd_log[k, act] = tau_c
+                tau = plants.limit(tau_c)
+                self.tau_log[k, act] = tau
+                if not np.vdot(tau, tau) < torque_limit2:
+                    peak = np.abs(tau).max(axis=1)
+                    if self._diverged(peak, "reached {:.3g} N m", k, k, "torque"):
+                        if not self.active.size:
+                            break
+                        tau = tau[np.isin(act, self.active)]
+                        plants = self.plants
+                if k < n:
+                    self.q, self.v = plants.advance(t, self.q, self.v, tau, n_sub, h)
+        self.wall = time.perf_counter() - start
+        return self
+
+
 def simulate(
     plant: Plant,
     controller: Controller,
@@ -136,11 +358,11 @@ def simulate(
     divergence_limit: float = 1e3,
     extra_config: dict[str, Any] | None = None,
 ) -> SimulationResult:
-    """Run the sampled-data closed loop.
+    """Run the sampled-data closed loop of one member (:class:`Lockstep` with B = 1).
 
     Args:
         plant: The true system (its robot must match the controller's in size).
-        controller: The controller; it is reset first.
+        controller: The controller (one member); it is reset first.
         reference: Reference (sampled here) or an already sampled trajectory.
         horizon: Final time in [s].
         ts: Controller period Ts in [s].
@@ -163,6 +385,8 @@ def simulate(
     nv, nq = robot.nv, robot.nq
     if controller.nv != nv:
         raise ConfigurationError(f"Controller has {controller.nv} joints, plant has {nv}")
+    if controller.size != 1:
+        raise ConfigurationError(f"simulate runs one member; the controller holds {controller.size}")
     n, n_sub = check_times(horizon, ts, substep)
 
     ref = reference.trajectory(horizon, ts, substep) if isinstance(reference, Reference) else reference
@@ -176,21 +400,7 @@ def simulate(
     if v.shape != (nv,):
         raise ShapeError("v0", (nv,), v.shape)
 
-    t_arr = ref.t
-    q_log = np.full((n + 1, nq), np.nan)
-    v_log = np.full((n + 1, nv), np.nan)
-    tau_log = np.full((n + 1, nv), np.nan)
-    cmd_log = np.full((n + 1, nv), np.nan)
-    logs = {name: np.full((n + 1, *shape), np.nan) for name, shape in controller.log_shapes().items()}
-    events: list[tuple[float, str]] = []
-    dist = plant.disturbance
-    dist_pending = dist is not None
-
     plant.reset()
-    controller.reset()
-    if sensor is not None:
-        sensor.reset()
-
     config: dict[str, Any] = {
         "robot": robot.source,
         "nv": nv,
@@ -208,88 +418,57 @@ def simulate(
     if extra_config:
         config.update(extra_config)
 
-    measure = sensor.measure if sensor is not None else None
-    compute = controller.compute
-    write_log = controller.write_log
-    limit = plant.limit
-    advance = plant.advance
-    # Per-sample work stays free of Python-object churn: times as floats, one
-    # RefSample of row views per sample, and cheap norm bounds that only fall
-    # back to the exact max-abs test when they could fail (max |x_i| <= ||x||).
-    samples = zip(t_arr.tolist(), map(RefSample, ref.qd, ref.qm, ref.dqm, ref.ddqm))
-    event_times = [event.t for event in plant.payload_events]
-    next_event = 0
-    state_limit2 = divergence_limit**2
-    torque_limit = divergence_limit * 1e3
-    torque_limit2 = torque_limit**2
-    divergence: str | None = None
-    last = n  # last sample kept in the result
-    k_fail = n  # sample at which a divergence was detected
-    start = time.perf_counter()
-    for k, (t, ref_k) in enumerate(samples):
-        if next_event < len(event_times) and t >= event_times[next_event] - 1e-12:
-            for label in plant.apply_events(t):
-                events.append((t, label))
-                next_event += 1
-        if dist_pending and t >= dist.t_on - 1e-12:  # type: ignore[union-attr]
-            events.append((t, "disturbance on"))
-            dist_pending = False
-        if not q @ q + v @ v < state_limit2:
-            peak = max(np.abs(q).max(), np.abs(v).max())
-            if not peak < divergence_limit:
-                what = "is not finite" if not np.isfinite(peak) else f"reached {peak:.3g}"
-                divergence = f"state {what} (limit {divergence_limit:g})"
-                last, k_fail = k - 1, k
-                break
-        q_log[k] = q
-        v_log[k] = v
-        if measure is not None:
-            qs, vs = measure(t, q, v)
-            tau_c = compute(t, qs, vs, ref_k)
-        else:
-            tau_c = compute(t, q, v, ref_k)
-        write_log(k, logs)
-        cmd_log[k] = tau_c
-        tau = limit(tau_c)
-        tau_log[k] = tau
-        if not tau @ tau < torque_limit2:
-            peak = np.abs(tau).max()
-            if not peak < torque_limit:
-                what = "is not finite" if not np.isfinite(peak) else f"reached {peak:.3g} N m"
-                divergence = f"controller torque {what}"
-                last, k_fail = k, k
-                break
-        if k < n:
-            q, v = advance(t, q, v, tau, n_sub, substep)
-    wall = time.perf_counter() - start
+    refs = tuple(np.asarray(a)[:, None, :] for a in (ref.qd, ref.qm, ref.dqm, ref.ddqm))
+    loop = Lockstep(
+        plant.batch_of_one(),
+        [(controller, np.array([0]))],
+        sensor,
+        refs,
+        np.zeros(1, dtype=int),
+        ref.t,
+        n_sub,
+        substep,
+        q[None],
+        v[None],
+        divergence_limit=divergence_limit,
+    ).run()
+    result = member_result(loop, 0, ref.t, (ref.qd, ref.qm, ref.dqm, ref.ddqm), config)
+    if result.diverged:
+        raise SimulationDiverged(float(ref.t[loop.k_fail[0]]), result.divergence or "", result)
+    return result
 
-    keep = slice(0, last + 1)
-    e = np.full((n + 1, nv), np.nan)
-    if robot.is_euclidean:
-        e[keep] = ref.qm[keep] - q_log[keep]
-    else:
-        for k in range(last + 1):
-            e[k] = robot.difference(q_log[k], robot.coords_to_config(ref.qm[k]))
+
+def member_result(
+    loop: Lockstep, b: int, t_arr: np.ndarray, ref: tuple[np.ndarray, ...], config: dict[str, Any]
+) -> SimulationResult:
+    """The :class:`SimulationResult` of member ``b`` of a finished full-record loop.
+
+    Args:
+        loop: The loop, run with ``full=True``.
+        b: The member.
+        t_arr: Sample times (N+1,).
+        ref: The member's (q_d, q_m, q_m', q_m'') (N+1, nv).
+        config: The run's configuration.
+    """
+    divergence = loop.divergence[b]
     diverged = divergence is not None
-    cut = slice(0, last + 1) if diverged else slice(None)
-    result = SimulationResult(
+    cut = slice(0, loop.last[b] + 1) if diverged else slice(None)
+    qd, qm, dqm, ddqm = (np.array(a[cut]) for a in ref)
+    return SimulationResult(
         t=np.array(t_arr[cut]),
-        q=q_log[cut].copy(),
-        v=v_log[cut].copy(),
-        qd=np.array(ref.qd[cut]),
-        qm=np.array(ref.qm[cut]),
-        dqm=np.array(ref.dqm[cut]),
-        ddqm=np.array(ref.ddqm[cut]),
-        e=e[cut].copy(),
-        tau=tau_log[cut].copy(),
-        tau_cmd=cmd_log[cut].copy(),
-        logs={name: arr[cut].copy() for name, arr in logs.items()},
-        events=events,
+        q=loop.q_log[cut, b].copy(),
+        v=loop.v_log[cut, b].copy(),
+        qd=qd,
+        qm=qm,
+        dqm=dqm,
+        ddqm=ddqm,
+        e=loop.e_log[cut, b].copy(),
+        tau=loop.tau_log[cut, b].copy(),
+        tau_cmd=loop.cmd_log[cut, b].copy(),
+        logs={name: arr[cut, b].copy() for name, arr in loop.logs.items() if b in loop.log_members[name]},
+        events=loop.events[b],
         config=config,
         diverged=diverged,
         divergence=divergence,
-        wall_time_s=wall,
+        wall_time_s=loop.wall / loop.B,
     )
-    if diverged:
-        raise SimulationDiverged(float(t_arr[k_fail]), divergence or "", result)
-    return result

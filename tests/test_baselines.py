@@ -11,6 +11,11 @@ from smnn_pin.references import RefSample
 from smnn_pin.robot import load_robot
 
 
+def one(ctrl, t, q, v, ref):
+    """``compute`` for a controller of one member with (nv,) arrays (adds and drops the member axis)."""
+    return ctrl.compute(t, q[None], v[None], RefSample(*(a[None] for a in ref)))[0]
+
+
 def random_sample(rng, nv):
     return RefSample(*(rng.uniform(-1, 1, nv) for _ in range(4)))
 
@@ -22,7 +27,7 @@ def test_computed_torque_formula(two_link, rng):
         q, v, ref = rng.uniform(-2, 2, 2), rng.uniform(-2, 2, 2), random_sample(rng, 2)
         e, de = ref.qm - q, ref.dqm - v
         expected = two_link.mass_matrix(q) @ (ref.ddqm + 2 * lam * de + lam**2 * e) + two_link.nle(q, v)
-        np.testing.assert_allclose(ct.compute(0.0, q, v, ref), expected, rtol=1e-13)
+        np.testing.assert_allclose(one(ct, 0.0, q, v, ref), expected, rtol=1e-13)
 
 
 @pytest.mark.parametrize("name", ["two_link", "ur5"])
@@ -32,7 +37,7 @@ def test_computed_torque_imposes_the_error_dynamics(name, request, rng):
     ct = ComputedTorque(robot, lam=12.0)
     for _ in range(10):
         q, v, ref = rng.uniform(-2, 2, robot.nv), rng.uniform(-2, 2, robot.nv), random_sample(rng, robot.nv)
-        acc = robot.aba(q, v, ct.compute(0.0, q, v, ref))
+        acc = robot.aba(q, v, one(ct, 0.0, q, v, ref))
         e, de, dde = ref.qm - q, ref.dqm - v, ref.ddqm - acc
         np.testing.assert_allclose(dde + 24.0 * de + 144.0 * e, 0.0, atol=1e-9)
 
@@ -43,9 +48,9 @@ def test_computed_torque_error_on_the_manifold(rng):
     ct = ComputedTorque(robot)
     q = robot.coords_to_config(np.array([np.pi - 0.1, 0.0]))
     ref = RefSample(np.zeros(2), np.array([-np.pi + 0.1, 0.0]), np.zeros(2), np.zeros(2))
-    e, de = ct.tracking_error(q, np.zeros(2), ref)
-    np.testing.assert_allclose(e, [0.2, 0.0], atol=1e-12)
-    np.testing.assert_array_equal(de, [0.0, 0.0])
+    e, de = ct.tracking_error(q[None], np.zeros((1, 2)), RefSample(*(a[None] for a in ref)))
+    np.testing.assert_allclose(e, [[0.2, 0.0]], atol=1e-12)
+    np.testing.assert_array_equal(de, [[0.0, 0.0]])
 
 
 def test_pd_gravity_formula_and_default_gains(two_link, rng):
@@ -55,7 +60,7 @@ def test_pd_gravity_formula_and_default_gains(two_link, rng):
     np.testing.assert_allclose(pd.kd, 24.0 * diag)
     q, v, ref = rng.uniform(-2, 2, 2), rng.uniform(-2, 2, 2), random_sample(rng, 2)
     expected = pd.kp * (ref.qm - q) + pd.kd * (ref.dqm - v) + two_link.gravity(q)
-    np.testing.assert_allclose(pd.compute(0.0, q, v, ref), expected, rtol=1e-13)
+    np.testing.assert_allclose(one(pd, 0.0, q, v, ref), expected, rtol=1e-13)
     per_joint = PDGravity(two_link, lam=[10.0, 5.0])
     np.testing.assert_allclose(per_joint.kp, [100.0, 25.0] * diag)
     assert pd.config() == {"name": "pd", "kp": pd.kp.tolist(), "kd": pd.kd.tolist()}

@@ -172,13 +172,26 @@ def test_ur5_members_equal_single_runs():
         _assert_same_run(single, member.result)
 
 
-def test_unbatchable_scenarios_are_named():
-    assert unbatchable_reason(Scenario(controller="smnn")) is None
-    assert unbatchable_reason(Scenario(controller="smnn:practical")) == (
-        'controller "smnn:practical" has no batch implementation'
+def test_every_registered_controller_is_batchable():
+    from smnn_pin.controllers import REGISTRY
+
+    for name in REGISTRY:
+        assert unbatchable_reason(Scenario(controller=name)) is None, name
+
+
+def test_a_controller_that_opts_out_is_named(monkeypatch):
+    from smnn_pin.controllers import REGISTRY, ComputedTorque
+
+    class Lone(ComputedTorque):
+        name = "lone"
+        batchable = False
+
+    monkeypatch.setitem(REGISTRY, "lone", Lone)
+    assert unbatchable_reason(Scenario(controller="lone")) == (
+        'controller "lone" opts out of batches (batchable = False)'
     )
-    with pytest.raises(ConfigurationError, match='Scenario cannot be batched: controller "smnn:practical"'):
-        simulate_batch([Scenario(controller="smnn:practical", horizon=0.01)])
+    with pytest.raises(ConfigurationError, match='Scenario cannot be batched: controller "lone"'):
+        simulate_batch([Scenario(controller="lone", horizon=0.01)])
 
 
 def test_batch_errors():

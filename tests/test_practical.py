@@ -53,7 +53,9 @@ def _open_loop_taus(controller: str, robot, **options) -> np.ndarray:
         ddqm = np.array([-(np.pi**2) * np.sin(np.pi * t), -0.5 * np.pi**2 * np.sin(np.pi * t + 0.3)])
         q = qm - np.array([0.02 * np.cos(7 * t), -0.01 * np.sin(5 * t)])
         v = dqm + np.array([0.14 * np.sin(7 * t), 0.05 * np.cos(5 * t)])
-        taus.append(ctrl.compute(t, q, v, RefSample(qm, qm, dqm, ddqm)))
+        taus.append(
+            ctrl.compute(t, q[None], v[None], RefSample(qm[None], qm[None], dqm[None], ddqm[None]))[0]
+        )
     return np.ascontiguousarray(np.array(taus), dtype=np.float64)
 
 
@@ -79,6 +81,11 @@ def test_practical_class_with_every_option_off_is_the_literal_law(two_link):
 
 
 # --------------------------------------------------------------------------- the options' math
+def one(ctrl, t, q, v, ref):
+    """``compute`` for a controller of one member with (nv,) arrays (adds and drops the member axis)."""
+    return ctrl.compute(t, q[None], v[None], RefSample(*(a[None] for a in ref)))[0]
+
+
 def _sample(nv: int = 2) -> RefSample:
     z = np.zeros(nv)
     return RefSample(z, z, z, z)
@@ -87,53 +94,59 @@ def _sample(nv: int = 2) -> RefSample:
 def test_boundary_layers(two_link):
     s = np.array([0.002, -3.0])
     adaptive = PracticalSMNN(two_link, boundary="adaptive", gain=200.0, eps0=100.0)
-    np.testing.assert_array_equal(adaptive.robust_term(s), [0.4, -100.0])
-    assert adaptive.layer_width() == 0.5
+    np.testing.assert_array_equal(adaptive.robust_term(s[None])[0], [0.4, -100.0])
+    assert adaptive.layer_width()[0] == 0.5
     fixed = PracticalSMNN(two_link, boundary="fixed", phi=0.01, eps0=50.0)
-    np.testing.assert_allclose(fixed.robust_term(s), [10.0, -50.0])
+    np.testing.assert_allclose(fixed.robust_term(s[None])[0], [10.0, -50.0])
     sign = PracticalSMNN(two_link, eps0=7.0)
-    np.testing.assert_array_equal(sign.robust_term(s), [7.0, -7.0])
+    np.testing.assert_array_equal(sign.robust_term(s[None])[0], [7.0, -7.0])
 
 
 def test_eps_laws(two_link):
     s = np.array([0.3, -0.9])
     dz = PracticalSMNN(two_link, boundary="adaptive", gain=200.0, eps_law="deadzone", eps0=100.0)
-    assert dz.eps_rate(s) == pytest.approx(48.0 * 0.4)  # only |S_2| - phi = 0.9 - 0.5 counts
-    assert dz.eps_rate(np.array([0.49, -0.5])) == 0.0  # inside the layer: no growth
+    assert dz.eps_rate(s[None])[0] == pytest.approx(48.0 * 0.4)  # only |S_2| - phi = 0.9 - 0.5 counts
+    assert dz.eps_rate(np.array([[0.49, -0.5]]))[0] == 0.0  # inside the layer: no growth
     leaky = PracticalSMNN(two_link, sigma=0.5, eps0=10.0)
-    assert leaky.eps_rate(s) == pytest.approx(48.0 * 1.2 - 5.0)
+    assert leaky.eps_rate(s[None])[0] == pytest.approx(48.0 * 1.2 - 5.0)
     paper = PracticalSMNN(two_link)
-    assert paper.eps_rate(s) == pytest.approx(48.0 * 1.2)
+    assert paper.eps_rate(s[None])[0] == pytest.approx(48.0 * 1.2)
 
 
 def test_eps_projection_onto_the_bound(two_link):
     ctrl = PracticalSMNN(two_link, eps_max=1.0, eps0=0.5, eta=(45, 45, 5, 5, 1e6))
     ref = RefSample(np.ones(2), np.ones(2), np.ones(2), np.zeros(2))
     for k in range(3):
-        ctrl.compute(k * 1e-3, np.zeros(2), np.zeros(2), ref)
+        one(ctrl, k * 1e-3, np.zeros(2), np.zeros(2), ref)
     assert ctrl.eps == 1.0
+
+
+def scale1(ctrl, tau):
+    """``scale_torque`` of one member's (nv,) torque: (scaled torque (nv,), factor)."""
+    out, c = ctrl.scale_torque(tau[None])
+    return out[0], c[0]
 
 
 def test_whole_vector_scaling_keeps_the_direction(two_link):
     ctrl = PracticalSMNN(two_link, torque_limit=[250.0, 100.0])
-    tau, c = ctrl.scale_torque(np.array([500.0, -150.0]))
+    tau, c = scale1(ctrl, np.array([500.0, -150.0]))
     assert c == 0.5
     np.testing.assert_allclose(tau, [250.0, -75.0])
-    tau2, c2 = ctrl.scale_torque(np.array([100.0, -200.0]))
+    tau2, c2 = scale1(ctrl, np.array([100.0, -200.0]))
     assert c2 == 0.5 and np.max(np.abs(tau2) / [250.0, 100.0]) == pytest.approx(1.0)
-    same, one = ctrl.scale_torque(np.array([10.0, 10.0]))
+    same, one = scale1(ctrl, np.array([10.0, 10.0]))
     assert one == 1.0 and same.tolist() == [10.0, 10.0]
 
 
 @pytest.mark.parametrize("anti_windup", [True, False])
 def test_anti_windup_freezes_integral_and_laws_while_scaled(two_link, anti_windup):
     ctrl = PracticalSMNN(two_link, torque_limit=1e-3, anti_windup=anti_windup, eps0=1.0)
-    w0, eps0 = ctrl.net.W.copy(), ctrl.eps
+    w0, eps0 = ctrl.net.W.copy(), ctrl.eps.copy()
     ref = RefSample(np.ones(2), np.ones(2), np.ones(2), np.zeros(2))
     for k in range(5):
-        tau = ctrl.compute(k * 1e-3, np.zeros(2), np.zeros(2), ref)
+        tau = one(ctrl, k * 1e-3, np.zeros(2), np.zeros(2), ref)
         assert np.max(np.abs(tau)) == pytest.approx(1e-3)
-    frozen = np.array_equal(ctrl.net.W, w0) and ctrl.eps == eps0 and not ctrl.int_e.any()
+    frozen = bool(np.array_equal(ctrl.net.W, w0) and ctrl.eps[0] == eps0[0] and not ctrl.int_e.any())
     assert frozen is anti_windup
     assert ctrl.frozen_samples == (4 if anti_windup else 0)
 
@@ -141,10 +154,10 @@ def test_anti_windup_freezes_integral_and_laws_while_scaled(two_link, anti_windu
 def test_velocity_low_pass_in_the_controller(two_link):
     ctrl = PracticalSMNN(two_link, velocity_cutoff=20.0, boundary="adaptive", gain=1.0, eps0=1e9)
     ref = _sample()
-    ctrl.compute(0.0, np.zeros(2), np.zeros(2), ref)
-    ctrl.compute(1e-3, np.zeros(2), np.array([1.0, 0.0]), ref)
+    one(ctrl, 0.0, np.zeros(2), np.zeros(2), ref)
+    one(ctrl, 1e-3, np.zeros(2), np.array([1.0, 0.0]), ref)
     alpha = 1 - np.exp(-2 * np.pi * 20.0 * 1e-3)
-    np.testing.assert_allclose(ctrl._last_s, [-alpha, 0.0], rtol=1e-12)  # S = e' + ... with e' = -v_f
+    np.testing.assert_allclose(ctrl._last_s[0], [-alpha, 0.0], rtol=1e-12)  # S = e' + ... with e' = -v_f
 
 
 @pytest.mark.parametrize(

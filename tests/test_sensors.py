@@ -12,12 +12,18 @@ from smnn_pin.scenario import Scenario, run
 from smnn_pin.sensors import JointSensor, LowPass, make_sensor
 
 
+def measure1(sensor, t, q, v):
+    """``measure`` for a sensor of one member with (n,) arrays (adds and drops the member axis)."""
+    qm, vm = sensor.measure(t, np.asarray(q, dtype=float)[None], np.asarray(v, dtype=float)[None])
+    return qm[0], vm[0]
+
+
 def test_quantization_is_nearest_count(rng):
     sensor = JointSensor(counts_per_rev=2**16)
     r = 2 * math.pi / 2**16
     assert sensor.resolution == pytest.approx(r, rel=0, abs=0)
     q = rng.uniform(-3, 3, size=(1000, 2))
-    qm = np.array([sensor.quantize(x) for x in q])
+    qm = np.array([sensor.quantize(x[None])[0] for x in q])
     counts = qm / r
     np.testing.assert_allclose(counts, np.round(counts), rtol=0, atol=1e-6)
     assert np.abs(qm - q).max() <= r / 2 + 1e-15
@@ -26,7 +32,7 @@ def test_quantization_is_nearest_count(rng):
 def test_finite_difference_velocity_of_a_ramp_at_the_sample_period():
     sensor = JointSensor(velocity="fd")
     ts, slope = 5e-3, np.array([0.3, -1.2])
-    out = [sensor.measure(k * ts, 0.1 + slope * k * ts, np.zeros(2)) for k in range(6)]
+    out = [measure1(sensor, k * ts, 0.1 + slope * k * ts, np.zeros(2)) for k in range(6)]
     np.testing.assert_array_equal(out[0][1], np.zeros(2))  # no predecessor at the first sample
     for _, v in out[1:]:
         np.testing.assert_allclose(v, slope, rtol=1e-9)
@@ -35,7 +41,7 @@ def test_finite_difference_velocity_of_a_ramp_at_the_sample_period():
 def test_finite_difference_of_quantized_position_moves_in_counts():
     sensor = JointSensor(counts_per_rev=2**16, velocity="fd")
     r, ts = 2 * math.pi / 2**16, 1e-3
-    vs = [sensor.measure(k * ts, np.array([0.05 * k * ts]), np.zeros(1))[1][0] for k in range(200)]
+    vs = [measure1(sensor, k * ts, np.array([0.05 * k * ts]), np.zeros(1))[1][0] for k in range(200)]
     steps = np.array(vs) * ts / r
     np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)  # whole counts per sample
     assert np.mean(vs[1:]) == pytest.approx(0.05, rel=0.05)
@@ -44,7 +50,7 @@ def test_finite_difference_of_quantized_position_moves_in_counts():
 def test_measured_velocity_is_exact_without_noise_and_a_copy():
     sensor = JointSensor()
     q, v = np.array([0.1, 0.2]), np.array([1.0, -2.0])
-    qm, vm = sensor.measure(0.0, q, v)
+    qm, vm = measure1(sensor, 0.0, q, v)
     np.testing.assert_array_equal(qm, q)
     np.testing.assert_array_equal(vm, v)
     vm[0] = 5.0
@@ -53,16 +59,16 @@ def test_measured_velocity_is_exact_without_noise_and_a_copy():
 
 def test_noise_is_white_seeded_and_reset_reseeds():
     sensor = JointSensor(velocity_noise=0.01, seed=3)
-    samples = np.array([sensor.measure(k * 1e-3, np.zeros(2), np.zeros(2))[1] for k in range(20000)])
+    samples = np.array([measure1(sensor, k * 1e-3, np.zeros(2), np.zeros(2))[1] for k in range(20000)])
     assert samples.std() == pytest.approx(0.01, rel=0.03)
     assert abs(samples.mean()) < 3 * 0.01 / math.sqrt(samples.size)
     lag1 = np.corrcoef(samples[1:, 0], samples[:-1, 0])[0, 1]
     assert abs(lag1) < 0.05
     sensor.reset()
-    again = np.array([sensor.measure(k * 1e-3, np.zeros(2), np.zeros(2))[1] for k in range(20000)])
+    again = np.array([measure1(sensor, k * 1e-3, np.zeros(2), np.zeros(2))[1] for k in range(20000)])
     np.testing.assert_array_equal(samples, again)
     other = JointSensor(velocity_noise=0.01, seed=4)
-    assert not np.array_equal(other.measure(0.0, np.zeros(2), np.zeros(2))[1], samples[0])
+    assert not np.array_equal(measure1(other, 0.0, np.zeros(2), np.zeros(2))[1], samples[0])
 
 
 def test_low_pass_step_response_is_exact_for_a_held_input():
@@ -78,8 +84,8 @@ def test_low_pass_step_response_is_exact_for_a_held_input():
 def test_sensor_low_pass_filters_the_velocity():
     sensor = JointSensor(velocity_noise=0.1, cutoff_hz=20.0, seed=0)
     raw = JointSensor(velocity_noise=0.1, seed=0)
-    f = np.array([sensor.measure(k * 1e-3, np.zeros(1), np.zeros(1))[1][0] for k in range(5000)])
-    r = np.array([raw.measure(k * 1e-3, np.zeros(1), np.zeros(1))[1][0] for k in range(5000)])
+    f = np.array([measure1(sensor, k * 1e-3, np.zeros(1), np.zeros(1))[1][0] for k in range(5000)])
+    r = np.array([measure1(raw, k * 1e-3, np.zeros(1), np.zeros(1))[1][0] for k in range(5000)])
     alpha = 1 - math.exp(-2 * math.pi * 20 * 1e-3)
     # white noise through y_k = y_{k-1} + alpha (x_k - y_{k-1}): variance ratio alpha / (2 - alpha)
     assert f[100:].std() / r.std() == pytest.approx(math.sqrt(alpha / (2 - alpha)), rel=0.1)
@@ -128,7 +134,7 @@ def test_make_sensor_spec():
 def test_quantization_needs_nq_equal_nv():
     sensor = JointSensor(counts_per_rev=1024)
     with pytest.raises(ConfigurationError, match=r"need nq == nv \(no continuous joints\)"):
-        sensor.measure(0.0, np.zeros(2), np.zeros(1))
+        measure1(sensor, 0.0, np.zeros(2), np.zeros(1))
 
 
 def test_scenario_sensor_is_validated_recorded_and_deterministic():

@@ -17,7 +17,7 @@ from smnn_pin.simulate import simulate
 
 
 class ConstantTorque(Controller):
-    """Test controller: a fixed torque (zero by default), from ``t_on`` on."""
+    """Test controller: a fixed torque (zero by default), from ``t_on`` on (batch-first contract)."""
 
     name = "constant"
 
@@ -31,14 +31,16 @@ class ConstantTorque(Controller):
         self.calls = 0
 
     def compute(self, t, q, v, ref):
+        assert q.ndim == 2 and v.shape == (self.size, self.nv)
         self.calls += 1
-        return self.torque if t >= self.t_on - 1e-12 else np.zeros(self.nv)
+        tau = self.torque if t >= self.t_on - 1e-12 else np.zeros(self.nv)
+        return np.tile(tau, (len(q), 1))
 
     def log_shapes(self):
         return {"calls": (1,)}
 
-    def write_log(self, k, logs):
-        logs["calls"][k] = self.calls
+    def log_values(self, names):
+        return {"calls": np.full((self.size, 1), self.calls)}
 
 
 def hold(robot, qm):

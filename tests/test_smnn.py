@@ -4,12 +4,24 @@ import numpy as np
 import pytest
 
 from smnn_pin.controllers import SMNN, NNOnly, make_controller
-from smnn_pin.controllers.rbf import RBFNetwork
-from smnn_pin.controllers.smnn import adaptation_rates
+from smnn_pin.controllers.rbf import RBFEval, RBFNetwork
+from smnn_pin.controllers.smnn import adaptation_rates as batch_adaptation_rates
 from smnn_pin.exceptions import ConfigurationError, ShapeError
 from smnn_pin.references import RefSample
 from smnn_pin.robot import load_robot
 from smnn_pin.scenario import Scenario, run
+
+
+def adaptation_rates(s_vec, e, net, ev, eta):
+    """The batch-first laws for one network (a batch of one), arrays without the member axis."""
+    evb = RBFEval(*(a[None] for a in ev))
+    rates = batch_adaptation_rates(s_vec[None], e[None], net.W[None], evb, np.asarray(eta)[None])
+    return tuple(r[0] for r in rates)
+
+
+def one(ctrl, t, q, v, ref):
+    """``compute`` for a controller of one member with (nv,) arrays (adds and drops the member axis)."""
+    return ctrl.compute(t, q[None], v[None], RefSample(*(a[None] for a in ref)))[0]
 
 
 @pytest.fixture(scope="module")
@@ -86,21 +98,21 @@ def test_control_law_and_update_step(arm):
     ctrl = SMNN(arm, eps0=2.0, seed=3)
     q, v, ref = rng.normal(size=2), rng.normal(size=2), _ref(2, rng)
     net0 = ctrl.net.copy()
-    tau = ctrl.compute(0.0, q, v, ref)
+    tau = one(ctrl, 0.0, q, v, ref)
     e, de = ref.qm - q, ref.dqm - v
     s_vec = de + 24.0 * e  # int e = 0 at the first sample
     u = net0.evaluate(e).y + 2.0 * np.sign(s_vec)
     np.testing.assert_allclose(tau, arm.mass_matrix(q) @ u, rtol=1e-13)
     # Next sample, 1 ms later: estimates moved by Ts times Eqs. 17-20, eps by Eq. 22.
     ts = 1e-3
-    ctrl.compute(ts, q, v, ref)
+    one(ctrl, ts, q, v, ref)
     d_w, d_v, d_m, d_s = adaptation_rates(s_vec, e, net0, net0.evaluate(e), ctrl.eta)
     np.testing.assert_allclose(ctrl.net.W, net0.W + ts * d_w, rtol=1e-14)
     np.testing.assert_allclose(ctrl.net.V, net0.V + ts * d_v, rtol=1e-14)
     np.testing.assert_allclose(ctrl.net.m, net0.m + ts * d_m, rtol=1e-14)
     np.testing.assert_allclose(ctrl.net.s, net0.s + ts * d_s, rtol=1e-14)
     assert ctrl.eps == pytest.approx(2.0 + ts * 48.0 * np.abs(s_vec).sum(), rel=1e-14)
-    np.testing.assert_allclose(ctrl.int_e, ts * e, rtol=1e-14)
+    np.testing.assert_allclose(ctrl.int_e[0], ts * e, rtol=1e-14)
 
 
 def test_identity_torque_map_and_nn_only(arm):
@@ -110,10 +122,10 @@ def test_identity_torque_map_and_nn_only(arm):
     e = ref.qm - q
     s_vec = ref.dqm - v + 24.0 * e
     expected = ident.net.evaluate(e).y + 1.5 * np.sign(s_vec)
-    np.testing.assert_allclose(ident.compute(0.0, q, v, ref), expected, rtol=1e-14)
+    np.testing.assert_allclose(one(ident, 0.0, q, v, ref), expected, rtol=1e-14)
     nn = NNOnly(arm, torque_map="identity", eps0=1.5)
-    np.testing.assert_allclose(nn.compute(0.0, q, v, ref), nn.net.evaluate(e).y, rtol=1e-14)
-    nn.compute(1e-3, q, v, ref)
+    np.testing.assert_allclose(one(nn, 0.0, q, v, ref), nn.net.evaluate(e).y, rtol=1e-14)
+    one(nn, 1e-3, q, v, ref)
     assert nn.eps == 1.5  # no robust term, no eps law
 
 
@@ -121,15 +133,13 @@ def test_width_guard_clamps_and_records(arm):
     ctrl = SMNN(arm, s_min=0.3)
     rng = np.random.default_rng(1)
     q, v, ref = rng.normal(size=2), rng.normal(size=2), _ref(2, rng)
-    ctrl.compute(0.0, q, v, ref)
+    one(ctrl, 0.0, q, v, ref)
     ctrl.net.s[:3] = [1e-3, -1e-3, 0.7]  # one Euler step moves s by ~1e-2 at most here
-    ctrl.compute(1e-3, q, v, ref)
+    one(ctrl, 1e-3, q, v, ref)
     assert np.all(np.abs(ctrl.net.s) >= 0.3)
     np.testing.assert_array_equal(np.abs(ctrl.net.s[:2]), [0.3, 0.3])  # clamped to s_min, sign kept
     assert ctrl.s_clamped_total >= 2
-    logs = {name: np.zeros((1, *shape)) for name, shape in ctrl.log_shapes().items()}
-    ctrl.write_log(0, logs)
-    assert logs["s_clamped"][0] >= 2
+    assert ctrl.log_values(["s_clamped"])["s_clamped"][0] >= 2
 
 
 @pytest.mark.parametrize(
@@ -176,9 +186,9 @@ def test_any_number_of_joints(name, locked, nv):
     ctrl = SMNN(robot)
     rng = np.random.default_rng(0)
     ref = _ref(nv, rng)
-    tau = ctrl.compute(0.0, robot.q_home, np.zeros(nv), ref)
+    tau = one(ctrl, 0.0, robot.q_home, np.zeros(nv), ref)
     assert tau.shape == (nv,) and np.all(np.isfinite(tau))
     assert ctrl.net.W.shape == (nv, 20) and ctrl.net.V.shape == (20, nv)
-    logs = {k: np.zeros((1, *s)) for k, s in ctrl.log_shapes().items()}
-    ctrl.write_log(0, logs)
+    logs = ctrl.log_values(ctrl.log_shapes())
+    assert {k: logs[k].shape[1:] for k in ctrl.log_shapes()} == ctrl.log_shapes()
     assert logs["S"].shape == (1, nv)

@@ -9,6 +9,7 @@ import pytest
 
 from smnn_pin import cli
 from smnn_pin.controllers import REGISTRY, make_controller
+from smnn_pin.controllers.rbf import RBFEval
 from smnn_pin.controllers.smnn import PAPER_ETA, adaptation_rates
 from smnn_pin.controllers.weighted import WeightedNN, WeightedSMNN, inertia_weights
 from smnn_pin.exceptions import ConfigurationError, URDFError
@@ -148,26 +149,27 @@ def test_weighted_laws_make_the_lyapunov_cross_terms_cancel(ur5, rng):
     """La = 1/2 S^T D S + ...: the W law cancels (D S)^T W~ Q; relay and eps law pair as eps ||D^1/2 S||_1."""
     d = rng.uniform(0.01, 1.0, ur5.nv)
     ctrl = make_controller("smnn:weighted", ur5, weights=d)
-    ctrl.eps = 3.0
+    ctrl.eps[:] = 3.0
     s_vec, e = rng.normal(size=ur5.nv), rng.normal(size=ur5.nv)
-    sw = ctrl.sliding_surface(e, s_vec - 2 * 12.0 * e)  # int e = 0: S = e' + 2 lam e = s_vec
+    sw = ctrl.sliding_surface(e[None], (s_vec - 2 * 12.0 * e)[None])[0]  # int e = 0: S = e' + 2 lam e = s_vec
     np.testing.assert_allclose(sw, d * s_vec)
     ev = ctrl.net.evaluate(e)
-    d_w, *_ = adaptation_rates(sw, e, ctrl.net, ev, ctrl.eta)
+    evb = RBFEval(*(a[None] for a in ev))
+    d_w = adaptation_rates(sw[None], e[None], ctrl.W, evb, ctrl.eta[None])[0][0]
     w_tilde = rng.normal(size=d_w.shape)
     assert np.trace(w_tilde.T @ d_w) / ctrl.eta[0] == pytest.approx((d * s_vec) @ (w_tilde @ ev.q))
     l1 = np.abs(np.sqrt(d) * s_vec).sum()
-    assert s_vec @ (d * ctrl.robust_term(sw)) == pytest.approx(ctrl.eps * l1)  # S^T D Us = eps ||D^1/2 S||_1
-    assert ctrl.eps_rate(sw) / ctrl.eta[4] == pytest.approx(l1)  # eps' / eta5 = ||D^1/2 S||_1
+    us = ctrl.robust_term(sw[None])[0]
+    assert s_vec @ (d * us) == pytest.approx(3.0 * l1)  # S^T D Us = eps ||D^1/2 S||_1
+    assert ctrl.eps_rate(sw[None])[0] / ctrl.eta[4] == pytest.approx(l1)  # eps' / eta5 = ||D^1/2 S||_1
 
 
 def test_weighted_smnn_logs_the_unweighted_s(ur5):
     ctrl = make_controller("smnn:weighted", ur5)
     q = ur5.q_home
     ref = RefSample(q, q + 0.01, np.full(6, 0.1), np.zeros(6))
-    ctrl.compute(0.0, q, np.zeros(6), ref)
-    logs = {name: np.zeros((1, *shape)) for name, shape in ctrl.log_shapes().items()}
-    ctrl.write_log(0, logs)
+    ctrl.compute(0.0, q[None], np.zeros((1, 6)), RefSample(*(a[None] for a in ref)))
+    logs = ctrl.log_values(ctrl.log_shapes())
     np.testing.assert_allclose(logs["S"][0], 0.1 + 2 * 12.0 * 0.01)  # e' + 2 lam e, int e = 0
 
 

@@ -14,15 +14,10 @@ from typing import Any
 import numpy as np
 
 from ..controllers import REGISTRY
-from ..controllers.computed_torque import ComputedTorque
-from ..controllers.pd_gravity import PDGravity
-from ..controllers.smnn import SMNN, NNOnly
+from ..controllers.base import Controller
 from ..robot import Robot, load_robot
 from ..scenario import Built, Scenario, build, default_locked_joints
 from ..simulate import SimulationResult
-
-#: Controllers with a vectorised implementation (exact classes).
-BATCH_CONTROLLERS: tuple[type, ...] = (ComputedTorque, PDGravity, SMNN, NNOnly)
 
 
 def robot_key(scenario: Scenario) -> tuple[Any, ...]:
@@ -61,20 +56,22 @@ class RobotCache:
 def unbatchable_reason(scenario: Scenario, built: Built | None = None) -> str | None:
     """Why a scenario cannot be a batch member, or None if it can.
 
+    Every registered controller is written batch-first (:class:`~smnn_pin.controllers.Controller`),
+    every sensor option and continuous joints run batched: only a controller
+    that is not a :class:`~smnn_pin.controllers.Controller` or that opts out
+    (``batchable = False``) runs alone.
+
     Args:
         scenario: The scenario.
-        built: The scenario built (to check the controller object and the robot); optional.
+        built: The scenario built (to check the controller object); optional.
     """
-    if getattr(scenario, "sensor", None) is not None:
-        return "sensor model (not vectorised)"
     factory = REGISTRY.get(scenario.controller)
-    if factory not in BATCH_CONTROLLERS:
-        return f'controller "{scenario.controller}" has no batch implementation'
-    if built is not None:
-        if type(built.controller) not in BATCH_CONTROLLERS:
-            return f'controller "{scenario.controller}" has no batch implementation'
-        if not built.robot.is_euclidean:
-            return "continuous joints (manifold RK4 is not vectorised)"
+    ctrl: Any = factory if built is None else built.controller
+    cls = ctrl if isinstance(ctrl, type) else type(ctrl)
+    if factory is None or not (isinstance(cls, type) and issubclass(cls, Controller)):
+        return f'controller "{scenario.controller}" is not a batch-first Controller'
+    if not getattr(cls, "batchable", True):
+        return f'controller "{scenario.controller}" opts out of batches (batchable = False)'
     return None
 
 

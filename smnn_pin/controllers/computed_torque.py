@@ -6,8 +6,8 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import ConfigurationError
-from ..plant import as_joint_vector
+from ..checks import positive_joint_vector
+from ..dynamics import matvec
 from ..references import RefSample
 from ..robot import Robot
 from .base import Controller
@@ -28,20 +28,19 @@ class ComputedTorque(Controller):
     """
 
     name = "ct"
+    member_arrays = ("_kd", "_kp")
 
     def __init__(self, robot: Robot, lam: Any = 12.0):
         super().__init__(robot)
-        self.lam = as_joint_vector(lam, self.nv, "lam", nonnegative=False)
-        if np.any(self.lam <= 0):
-            raise ConfigurationError(f"lam must be > 0, got {self.lam.tolist()}")
-        self._kd = 2.0 * self.lam
-        self._kp = self.lam**2
+        self.lam = positive_joint_vector(lam, self.nv, "lam")
+        self._kd = 2.0 * self.lam[None]
+        self._kp = self.lam[None] ** 2
 
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: RefSample) -> np.ndarray:
-        """Torque of Eq. 34."""
+        """Torques of Eq. 34, (B, nv)."""
         e, de = self.tracking_error(q, v, ref)
-        m = self.robot.mass_matrix(q)
-        return m @ (ref.ddqm + self._kd * de + self._kp * e) + self.robot.nle(q, v)
+        m = self.dynamics.mass_matrix(q)
+        return matvec(m, ref.ddqm + self._kd * de + self._kp * e) + self.dynamics.nle(q, v)
 
     def config(self) -> dict[str, Any]:
         """Name and gains."""

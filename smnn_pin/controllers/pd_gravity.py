@@ -6,8 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import ConfigurationError
-from ..plant import as_joint_vector
+from ..checks import as_joint_vector, positive_joint_vector
 from ..references import RefSample
 from ..robot import Robot
 from .base import Controller
@@ -32,22 +31,20 @@ class PDGravity(Controller):
     """
 
     name = "pd"
+    member_arrays = ("_kp", "_kd")
 
     def __init__(self, robot: Robot, kp: Any = None, kd: Any = None, lam: Any = 12.0):
         super().__init__(robot)
-        lam = as_joint_vector(lam, self.nv, "lam", nonnegative=False)
-        if np.any(lam <= 0):
-            raise ConfigurationError(f"lam must be > 0, got {lam.tolist()}")
+        lam = positive_joint_vector(lam, self.nv, "lam")
         diag = np.diag(robot.mass_matrix(robot.q_home)).copy()
-        self.kp = as_joint_vector(lam**2 * diag if kp is None else kp, self.nv, "kp", nonnegative=False)
+        self.kp = positive_joint_vector(lam**2 * diag if kp is None else kp, self.nv, "kp")
         self.kd = as_joint_vector(2 * lam * diag if kd is None else kd, self.nv, "kd")
-        if np.any(self.kp <= 0):
-            raise ConfigurationError(f"kp must be > 0, got {self.kp.tolist()}")
+        self._kp, self._kd = self.kp[None], self.kd[None]
 
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: RefSample) -> np.ndarray:
-        """PD on the tracking error plus nominal gravity."""
+        """PD on the tracking error plus nominal gravity, (B, nv)."""
         e, de = self.tracking_error(q, v, ref)
-        return self.kp * e + self.kd * de + self.robot.gravity(q)
+        return self._kp * e + self._kd * de + self.dynamics.gravity(q)
 
     def config(self) -> dict[str, Any]:
         """Name and gains."""

@@ -39,12 +39,12 @@ switches on the combination documented in the README's "Practical SMNN".
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Collection
 
 import numpy as np
 
+from ..checks import positive_joint_vector
 from ..exceptions import ConfigurationError
-from ..plant import as_joint_vector
 from ..references import RefSample
 from ..robot import Robot
 from ..sensors import LowPass
@@ -103,6 +103,10 @@ class PracticalSMNN(SMNN):
     """
 
     name = "smnn:custom"
+    member_arrays = (*SMNN.member_arrays, "_phi", "_gain", "_sigma", "_eps_max", "_limit", "_aw", "_lp_omega")
+    state_arrays = (*SMNN.state_arrays, "_scale", "_frozen", "frozen_samples", "_lp_y")
+    #: What the anti-windup freezes: the integral and every adapted estimate.
+    frozen_state = ("W", "V", "m", "s", "int_e", "eps", "s_clamped_total", "_n_clamped")
 
     def __init__(
         self,
@@ -157,7 +161,7 @@ class PracticalSMNN(SMNN):
         self.velocity_cutoff = (
             None if velocity_cutoff is None else _positive(velocity_cutoff, "velocity_cutoff", "Hz")
         )
-        self._filter = None if self.velocity_cutoff is None else LowPass(self.velocity_cutoff)
+        self._lp_omega = None if self.velocity_cutoff is None else LowPass(self.velocity_cutoff).omega
         self._limit: np.ndarray | None = None
         if torque_limit is not None:
             if isinstance(torque_limit, str):
@@ -171,97 +175,113 @@ class PracticalSMNN(SMNN):
                         f"The URDF of {robot.name} has no usable effort limits: {limit.tolist()}"
                     )
             else:
-                limit = as_joint_vector(torque_limit, robot.nv, "controller torque limit", nonnegative=False)
-                if np.any(limit <= 0):
-                    raise ConfigurationError(f"controller torque limit must be > 0, got {limit.tolist()}")
-            self._limit = limit
+                limit = positive_joint_vector(torque_limit, robot.nv, "controller torque limit")
+            self._limit = limit[None]
         super().__init__(robot, **smnn_options)
         if self.eps_max is not None and self.eps0 >= self.eps_max:
             raise ConfigurationError(f"eps0 = {self.eps0} must be < eps_max = {self.eps_max}")
+        # per-member numbers (an absent option is a neutral value: sigma 0, eps_max inf)
+        self._phi = np.array([np.nan if phi is None else phi])
+        self._gain = np.array([np.nan if gain is None else gain])
+        self._sigma = np.array([self.sigma])
+        self._eps_max = np.array([np.inf if self.eps_max is None else self.eps_max])
+        self._aw = np.array([anti_windup])
+
+    def stack_key(self) -> tuple[Any, ...]:
+        """SMNN's key plus which options are on (their values may differ between members)."""
+        return (
+            *super().stack_key(),
+            self.boundary,
+            self.eps_law,
+            self._limit is None,
+            self.velocity_cutoff is None,
+        )
 
     def reset(self) -> None:
         """As :meth:`SMNN.reset`, plus: not saturated, filter at rest."""
         super().reset()
-        self._scale = 1.0
-        self._frozen = False
-        self.frozen_samples = 0
-        if self._filter is not None:
-            self._filter.reset()
+        self._scale = np.ones(self.size)
+        self._frozen = np.zeros(self.size, dtype=bool)
+        self.frozen_samples = np.zeros(self.size, dtype=int)
+        self._lp_y: np.ndarray | None = None
 
     # ------------------------------------------------------------------ law
-    def layer_width(self) -> float:
-        """Boundary-layer width phi [rad/s] now (0 for the sign law)."""
+    def layer_width(self) -> np.ndarray:
+        """Boundary-layer width phi [rad/s] now, (B,) (0 for the sign law)."""
         if self.boundary == "fixed":
-            return float(self.phi)  # type: ignore[arg-type]
+            return self._phi
         if self.boundary == "adaptive":
-            return self.eps / float(self.gain)  # type: ignore[arg-type]
-        return 0.0
+            return self.eps / self._gain
+        return np.zeros(self.size)
 
     def robust_term(self, s_vec: np.ndarray) -> np.ndarray:
-        """Us: eps sgn(S), eps sat(S / phi) or clip(g S, -eps, eps) (see the module docstring)."""
+        """Us (B, n): eps sgn(S), eps sat(S / phi) or clip(g S, -eps, eps) (see the module docstring)."""
         if self.boundary == "sign":
             return super().robust_term(s_vec)
         if self.boundary == "fixed":
-            return self.eps * np.clip(s_vec / self.phi, -1.0, 1.0)
-        return np.clip(self.gain * s_vec, -self.eps, self.eps)
+            return self.eps[:, None] * np.clip(s_vec / self._phi[:, None], -1.0, 1.0)
+        eps = self.eps[:, None]
+        return np.clip(self._gain[:, None] * s_vec, -eps, eps)
 
-    def eps_rate(self, s_vec: np.ndarray) -> float:
-        """Eps': eta5 ||S||_1 or eta5 ||S - phi sat(S / phi)||_1, minus sigma eps."""
+    def eps_rate(self, s_vec: np.ndarray) -> np.ndarray:
+        """Eps' (B,): eta5 ||S||_1 or eta5 ||S - phi sat(S / phi)||_1, minus sigma eps."""
         if self.eps_law == "paper":
             rate = super().eps_rate(s_vec)
         else:
-            rate = float(self.eta[4] * np.maximum(np.abs(s_vec) - self.layer_width(), 0.0).sum())
-        return rate - self.sigma * self.eps if self.sigma else rate
+            rate = self._eta[:, 4] * np.maximum(np.abs(s_vec) - self.layer_width()[:, None], 0.0).sum(axis=1)
+        leaky = self._sigma > 0
+        if leaky.any():
+            rate = np.where(leaky, rate - self._sigma * self.eps, rate)
+        return rate
 
-    def scale_torque(self, tau: np.ndarray) -> tuple[np.ndarray, float]:
-        """Whole-vector scaling to the known limit: (c tau, c) with c = min(1, min_j limit_j / |tau_j|)."""
+    def scale_torque(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Whole-vector scaling to the known limit: (c tau, c), c = min(1, min_j limit_j / |tau_j|) (B,)."""
+        scale = np.ones(len(tau))
         if self._limit is None:
-            return tau, 1.0
-        ratio = float(np.max(np.abs(tau) / self._limit))
-        if not ratio > 1.0:
-            return tau, 1.0
-        return tau / ratio, 1.0 / ratio
+            return tau, scale
+        ratio = (np.abs(tau) / self._limit).max(axis=1)
+        over = ratio > 1.0
+        if not over.any():
+            return tau, scale
+        tau = tau.copy()
+        tau[over] = tau[over] / ratio[over, None]
+        scale[over] = 1.0 / ratio[over]
+        return tau, scale
 
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: RefSample) -> np.ndarray:
-        """Torque at sample t (filter, law, scaling); first advance the integral and laws unless frozen."""
-        dt = 0.0 if self._t_prev is None else t - self._t_prev
-        self._t_prev = t
-        if self._filter is not None:
-            v = self._filter(v, dt)
+        """Torques at sample t (filter, law, scaling); first advance the integrals and laws unless frozen."""
+        dt = self._step_time(t)
+        if self._lp_omega is not None:
+            self._lp_y = LowPass.step(self._lp_y, v, self._lp_omega, dt)
+            v = self._lp_y.copy()
         e, de = self.tracking_error(q, v, ref)
         if dt > 0:
-            if self._frozen:
-                self.frozen_samples += 1
-            else:
+            frozen = self._frozen
+            if not frozen.any():
                 self._advance(dt)
-        s_vec = self.sliding_surface(e, de)
-        ev = self.net.evaluate(e)
-        u = ev.y + self.robust_term(s_vec)  # Eq. 10 with the chosen Us
-        tau = self.robot.mass_matrix(q) @ u if self.torque_map == "nominal" else u
-        tau, self._scale = self.scale_torque(tau)
-        self._frozen = self.anti_windup and self._scale < 1.0
-        self._pending = (e, s_vec, ev)
-        self._last_y, self._last_s = ev.y, s_vec
+            elif not frozen.all():  # advance the others, keep the frozen members' state as it was
+                kept = {name: getattr(self, name)[frozen].copy() for name in self.frozen_state}
+                self._advance(dt)
+                for name, rows in kept.items():
+                    getattr(self, name)[frozen] = rows
+            self.frozen_samples = self.frozen_samples + frozen
+        tau, self._scale = self.scale_torque(self.torque(q, self._law(e, de)))
+        self._frozen = self._aw & (self._scale < 1.0)
         return tau
 
     def _advance(self, dt: float) -> None:
         """As :meth:`SMNN._advance`, then eps projected onto [0, eps_max]."""
         super()._advance(dt)
-        if self.eps < 0.0:
-            self.eps = 0.0
-        elif self.eps_max is not None and self.eps > self.eps_max:
-            self.eps = self.eps_max
+        self.eps = np.minimum(np.maximum(self.eps, 0.0), self._eps_max)
 
     # -------------------------------------------------------------- logging
     def log_shapes(self) -> dict[str, tuple[int, ...]]:
         """SMNN's signals plus the torque scale factor and the layer width."""
         return {**super().log_shapes(), "scale": (), "phi": ()}
 
-    def write_log(self, k: int, logs: dict[str, np.ndarray]) -> None:
-        """Write this sample's signals."""
-        super().write_log(k, logs)
-        logs["scale"][k] = self._scale
-        logs["phi"][k] = self.layer_width()
+    def log_values(self, names: Collection[str]) -> dict[str, np.ndarray]:
+        """This sample's signals (B, ...)."""
+        return {**super().log_values(names), "scale": self._scale, "phi": self.layer_width()}
 
     def config(self) -> dict[str, Any]:
         """SMNN's configuration plus every practical option."""
@@ -273,7 +293,7 @@ class PracticalSMNN(SMNN):
             eps_law=self.eps_law,
             sigma=self.sigma,
             eps_max=self.eps_max,
-            torque_limit=None if self._limit is None else self._limit.tolist(),
+            torque_limit=None if self._limit is None else self._limit[0].tolist(),
             torque_scaling="whole vector" if self._limit is not None else None,
             anti_windup=self.anti_windup,
             velocity_cutoff=self.velocity_cutoff,

@@ -18,19 +18,20 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..dynamics import matvec
 from ..exceptions import ConfigurationError, ShapeError
 
 
 class RBFEval(NamedTuple):
-    """One evaluation of the network at an input e.
+    """One evaluation of B networks at their inputs e (B, n_in): every array has a leading member axis.
 
     Attributes:
-        x: Hidden-layer input V e (k,).
-        q: Hidden outputs Q (k,).
-        y: Network output W Q (n_out,).
-        q_v: Diagonal of Q_V = dQ/dx (k,).
-        q_m: Diagonal of Q_m = dQ/dm (k,).
-        q_s: Diagonal of Q_S = dQ/ds (k,).
+        x: Hidden-layer input V e (B, k).
+        q: Hidden outputs Q (B, k).
+        y: Network output W Q (B, n_out).
+        q_v: Diagonal of Q_V = dQ/dx (B, k).
+        q_m: Diagonal of Q_m = dQ/dm (B, k).
+        q_s: Diagonal of Q_S = dQ/ds (B, k).
     """
 
     x: np.ndarray
@@ -39,6 +40,24 @@ class RBFEval(NamedTuple):
     q_v: np.ndarray
     q_m: np.ndarray
     q_s: np.ndarray
+
+
+def evaluate(W: np.ndarray, V: np.ndarray, m: np.ndarray, s: np.ndarray, e: np.ndarray) -> RBFEval:
+    """Output and Jacobian diagonals of B networks at inputs ``e`` (B, n_in) (Eq. 8).
+
+    Args:
+        W: Output weights (B, n_out, k).
+        V: Input weights (B, k, n_in).
+        m: Centres (B, k).
+        s: Widths (B, k).
+        e: Inputs (B, n_in).
+    """
+    x = matvec(V, e)
+    d = x - m
+    inv_s2 = 1.0 / (s * s)
+    q = np.exp(-d * d * inv_s2)  # Eq. 8: Q_j = exp(-(x_j - m_j)^2 / s_j^2)
+    g = 2.0 * d * inv_s2 * q
+    return RBFEval(x, q, matvec(W, q), -g, g, g * d / s)
 
 
 @dataclass
@@ -87,15 +106,12 @@ class RBFNetwork:
         return int(self.m.shape[0])
 
     def evaluate(self, e: np.ndarray) -> RBFEval:
-        """Output and Jacobian diagonals at input ``e`` (Eq. 8)."""
-        x = self.V @ e
-        d = x - self.m
-        inv_s2 = 1.0 / (self.s * self.s)
-        q = np.exp(-d * d * inv_s2)  # Eq. 8: Q_j = exp(-(x_j - m_j)^2 / s_j^2)
-        g = 2.0 * d * inv_s2 * q
-        return RBFEval(x, q, self.W @ q, -g, g, g * d / self.s)
+        """This one network at input ``e`` (n_in,): :func:`evaluate` as a batch of one, arrays (k,)."""
+        ev = evaluate(
+            self.W[None], self.V[None], self.m[None], self.s[None], np.asarray(e, dtype=float)[None]
+        )
+        return RBFEval(*(a[0] for a in ev))
 
     def output(self, e: np.ndarray) -> np.ndarray:
-        """Y = W Q(V e)."""
-        d = self.V @ e - self.m
-        return self.W @ np.exp(-d * d / (self.s * self.s))
+        """Y = W Q(V e) (n_out,)."""
+        return self.evaluate(e).y

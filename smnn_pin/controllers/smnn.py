@@ -26,16 +26,17 @@ The NN-only ablation (Figs. 8-9) is the same network and laws with Us = 0.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Collection
 
 import numpy as np
 
+from ..checks import positive_joint_vector
+from ..dynamics import matvec
 from ..exceptions import ConfigurationError, ShapeError
-from ..plant import as_joint_vector
 from ..references import RefSample
 from ..robot import Robot
 from .base import Controller
-from .rbf import RBFEval, RBFNetwork
+from .rbf import RBFEval, RBFNetwork, evaluate
 
 #: The paper's gains (Eq. 31): lam, eta1..eta5.
 PAPER_LAM = 12.0
@@ -59,25 +60,25 @@ def check_eta(eta: Any) -> np.ndarray:
 
 
 def adaptation_rates(
-    s_vec: np.ndarray, e: np.ndarray, net: RBFNetwork, ev: RBFEval, eta: np.ndarray
+    s_vec: np.ndarray, e: np.ndarray, W: np.ndarray, ev: RBFEval, eta: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Time derivatives of W, V, m, s (Eqs. 17-20) at the current estimates.
+    """Time derivatives of W, V, m, s (Eqs. 17-20) of B networks at their current estimates.
 
     Args:
-        s_vec: Sliding surface S (n,).
-        e: Network input e (n,).
-        net: Current estimates.
-        ev: The network evaluated at ``e`` with those estimates.
-        eta: (eta1, ..., eta5).
+        s_vec: Sliding surfaces S (B, n).
+        e: Network inputs e (B, n).
+        W: Output weights (B, n, k).
+        ev: The networks evaluated at ``e`` (:func:`~smnn_pin.controllers.rbf.evaluate`).
+        eta: (eta1, ..., eta5) per member (B, 5).
 
     Returns:
-        (W', V', m', s') with the shapes of W, V, m, s.
+        (W', V', m', s') with the shapes of W (B, n, k), V (B, k, n), m, s (B, k).
     """
-    wts = net.W.T @ s_vec  # W^T S (k,)
-    d_w = eta[0] * np.outer(s_vec, ev.q)  # Eq. 17: W' = eta1 S Q^T
-    d_v = eta[1] * np.outer(ev.q_v * wts, e)  # Eq. 18: V' = eta2 Q_V^T W^T S e^T
-    d_m = eta[2] * (ev.q_m * wts)  # Eq. 19: m' = eta3 Q_m^T W^T S
-    d_s = eta[3] * (ev.q_s * wts)  # Eq. 20: s' = eta4 Q_S^T W^T S
+    wts = matvec(W.transpose(0, 2, 1), s_vec)  # W^T S (B, k)
+    d_w = eta[:, 0, None, None] * (s_vec[:, :, None] * ev.q[:, None, :])  # Eq. 17: W' = eta1 S Q^T
+    d_v = eta[:, 1, None, None] * ((ev.q_v * wts)[:, :, None] * e[:, None, :])  # Eq. 18
+    d_m = eta[:, 2, None] * (ev.q_m * wts)  # Eq. 19: m' = eta3 Q_m^T W^T S
+    d_s = eta[:, 3, None] * (ev.q_s * wts)  # Eq. 20: s' = eta4 Q_S^T W^T S
     return d_w, d_v, d_m, d_s
 
 
@@ -94,6 +95,11 @@ class SMNN(Controller):
         eps0: Initial bound eps(0) >= 0 (paper 0).
         s_min: Smallest allowed |s_j| (width guard) > 0.
 
+    Attributes (state, one row per member, made by :meth:`reset`):
+        W (B, n, k), V (B, k, n), m (B, k), s (B, k): the networks.
+        int_e (B, n): integral of e. eps (B,): the robust bound.
+        s_clamped_total (B,): widths clamped so far.
+
     Raises:
         ConfigurationError: Gains not positive/finite, unknown torque map.
         ShapeError: Gains of the wrong shape.
@@ -103,6 +109,11 @@ class SMNN(Controller):
     uses_seed = True
     #: Whether the robust term Us = eps sgn(S) is used (False for the NN-only ablation).
     robust = True
+    member_arrays: tuple[str, ...] = ("_kd", "_kp", "_eta", "_seed", "_eps0", "_s_min")
+    state_arrays: tuple[str, ...] = (
+        "W", "V", "m", "s", "int_e", "eps", "s_clamped_total", "_n_clamped", "_last_y", "_last_s",
+        "_p_e", "_p_s", "_p_q", "_p_qv", "_p_qm", "_p_qs",
+    )  # fmt: skip
 
     def __init__(
         self,
@@ -116,9 +127,7 @@ class SMNN(Controller):
         s_min: float = 1e-3,
     ):
         super().__init__(robot)
-        self.lam = as_joint_vector(lam, self.nv, "lam", nonnegative=False)
-        if np.any(self.lam <= 0):
-            raise ConfigurationError(f"lam must be > 0, got {self.lam.tolist()}")
+        self.lam = positive_joint_vector(lam, self.nv, "lam")
         self.eta = check_eta(eta)
         if isinstance(hidden, bool) or not isinstance(hidden, (int, np.integer)) or hidden < 1:
             raise ConfigurationError(f"hidden must be an integer >= 1, got {hidden!r}")
@@ -135,73 +144,107 @@ class SMNN(Controller):
             raise ConfigurationError(f"s_min must be finite and > 0, got {s_min}")
         self.s_min = float(s_min)
         self.seed = int(seed)
-        self._kd = 2.0 * self.lam
-        self._kp = self.lam**2
+        self._kd = 2.0 * self.lam[None]
+        self._kp = self.lam[None] ** 2
+        self._eta = self.eta[None]
+        self._seed = np.array([self.seed])
+        self._eps0 = np.array([self.eps0])
+        self._s_min = np.array([self.s_min])
         self.reset()
 
+    def stack_key(self) -> tuple[Any, ...]:
+        """Members share an object when they share the class, hidden size and torque map."""
+        return (type(self), self.hidden, self.torque_map)
+
     def reset(self) -> None:
-        """Fresh random network (from the seed), zero integral, eps = eps0."""
-        rng = np.random.default_rng(self.seed)
-        self.net = RBFNetwork.random(self.nv, self.hidden, self.nv, rng)
-        self.int_e = np.zeros(self.nv)
-        self.eps = self.eps0
-        self._ts: float | None = None
+        """Fresh random networks (from each member's seed), zero integrals, eps = eps0."""
+        b, n = self.size, self.nv
+        nets = [RBFNetwork.random(n, self.hidden, n, np.random.default_rng(int(sd))) for sd in self._seed]
+        self.W = np.stack([net.W for net in nets])
+        self.V = np.stack([net.V for net in nets])
+        self.m = np.stack([net.m for net in nets])
+        self.s = np.stack([net.s for net in nets])
+        self.int_e = np.zeros((b, n))
+        self.eps = np.array(self._eps0, dtype=float)
         self._t_prev: float | None = None
-        self._pending: tuple[np.ndarray, np.ndarray, RBFEval] | None = None
-        self._last_y = np.zeros(self.nv)
-        self._last_s = np.zeros(self.nv)
-        self._n_clamped = 0
-        self.s_clamped_total = 0
+        # what the next update needs of this sample (e, S and the network's Q, Q_V, Q_m, Q_S)
+        self._p_e: Any = None
+        self._p_s: Any = None
+        self._p_q: Any = None
+        self._p_qv: Any = None
+        self._p_qm: Any = None
+        self._p_qs: Any = None
+        self._last_y = np.zeros((b, n))
+        self._last_s = np.zeros((b, n))
+        self._n_clamped = np.zeros(b, dtype=int)
+        self.s_clamped_total = np.zeros(b, dtype=int)
+
+    @property
+    def net(self) -> RBFNetwork:
+        """The first member's network (views: writing to it changes the controller)."""
+        return RBFNetwork(self.W[0], self.V[0], self.m[0], self.s[0])
 
     # ------------------------------------------------------------------ law
     def sliding_surface(self, e: np.ndarray, de: np.ndarray) -> np.ndarray:
-        """S = e' + 2 lam e + lam^2 int e (Eq. 2)."""
+        """S = e' + 2 lam e + lam^2 int e (Eq. 2), (B, n)."""
         return de + self._kd * e + self._kp * self.int_e
 
     def robust_term(self, s_vec: np.ndarray) -> np.ndarray:
-        """Us = eps sgn(S) (Eq. 21); zero for the NN-only ablation."""
+        """Us = eps sgn(S) (Eq. 21), (B, n); zero for the NN-only ablation."""
         if not self.robust:
-            return np.zeros(self.nv)
-        return self.eps * np.sign(s_vec)
+            return np.zeros(s_vec.shape)
+        return self.eps[:, None] * np.sign(s_vec)
 
-    def eps_rate(self, s_vec: np.ndarray) -> float:
-        """Eps' = eta5 S^T sgn(S) = eta5 ||S||_1 (Eq. 22); zero for the NN-only ablation."""
+    def eps_rate(self, s_vec: np.ndarray) -> np.ndarray:
+        """Eps' = eta5 S^T sgn(S) = eta5 ||S||_1 (Eq. 22), (B,); zero for the NN-only ablation."""
         if not self.robust:
-            return 0.0
-        return float(self.eta[4] * np.abs(s_vec).sum())
+            return np.zeros(len(s_vec))
+        return self._eta[:, 4] * np.abs(s_vec).sum(axis=1)
+
+    def torque(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The torque map: tau = Mbar(q) U (``nominal``) or U (``identity``)."""
+        return matvec(self.dynamics.mass_matrix(q), u) if self.torque_map == "nominal" else u
 
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: RefSample) -> np.ndarray:
-        """Torque at sample t; then advance integral and estimates by one period."""
-        dt = 0.0 if self._t_prev is None else t - self._t_prev
-        self._t_prev = t
+        """Torques at sample t (B, nv); first advance the integrals and estimates by one period."""
+        dt = self._step_time(t)
         e, de = self.tracking_error(q, v, ref)
         if dt > 0:  # the integral and the laws advance by explicit Euler at Ts
             self._advance(dt)
+        return self.torque(q, self._law(e, de))
+
+    def _step_time(self, t: float) -> float:
+        dt = 0.0 if self._t_prev is None else t - self._t_prev
+        self._t_prev = t
+        return dt
+
+    def _law(self, e: np.ndarray, de: np.ndarray) -> np.ndarray:
+        """U = W Q(V e) + Us (Eq. 10) for this sample; keeps what the next update needs."""
         s_vec = self.sliding_surface(e, de)
-        ev = self.net.evaluate(e)
-        us = self.robust_term(s_vec)
-        u = ev.y + us  # Eq. 10: U = W Q(V e) + Us
-        tau = self.robot.mass_matrix(q) @ u if self.torque_map == "nominal" else u
-        self._pending = (e, s_vec, ev)
+        ev = evaluate(self.W, self.V, self.m, self.s, e)
+        u = ev.y + self.robust_term(s_vec)  # Eq. 10: U = W Q(V e) + Us
+        self._p_e, self._p_s = e, s_vec
+        self._p_q, self._p_qv, self._p_qm, self._p_qs = ev.q, ev.q_v, ev.q_m, ev.q_s
         self._last_y, self._last_s = ev.y, s_vec
-        return tau
+        return u
 
     def _advance(self, dt: float) -> None:
         """Explicit Euler step of int e, W, V, m, s, eps with the previous sample's values."""
-        assert self._pending is not None
-        e, s_vec, ev = self._pending
-        d_w, d_v, d_m, d_s = adaptation_rates(s_vec, e, self.net, ev, self.eta)
-        net = self.net
-        net.W += dt * d_w
-        net.V += dt * d_v
-        net.m += dt * d_m
-        net.s += dt * d_s
-        small = np.abs(net.s) < self.s_min  # width guard (see module docstring)
-        self._n_clamped = int(small.sum())
-        if self._n_clamped:
-            net.s[small] = np.where(net.s[small] < 0, -self.s_min, self.s_min)
-            self.s_clamped_total += self._n_clamped
-        self.eps += dt * self.eps_rate(s_vec)  # Eq. 22
+        assert self._p_e is not None
+        e, s_vec = self._p_e, self._p_s
+        ev = RBFEval(self._p_q, self._p_q, self._p_q, self._p_qv, self._p_qm, self._p_qs)
+        d_w, d_v, d_m, d_s = adaptation_rates(s_vec, e, self.W, ev, self._eta)
+        self.W += dt * d_w
+        self.V += dt * d_v
+        self.m += dt * d_m
+        self.s += dt * d_s
+        small = np.abs(self.s) < self._s_min[:, None]  # width guard (see module docstring)
+        self._n_clamped = small.sum(axis=1)
+        if small.any():
+            floor = np.broadcast_to(self._s_min[:, None], self.s.shape)[small]
+            self.s[small] = np.where(self.s[small] < 0, -floor, floor)
+            self.s_clamped_total = self.s_clamped_total + self._n_clamped
+        self.eps = self.eps + dt * self.eps_rate(s_vec)  # Eq. 22
         self.int_e += dt * e
 
     # -------------------------------------------------------------- logging
@@ -219,17 +262,16 @@ class SMNN(Controller):
             "s_clamped": (),
         }
 
-    def write_log(self, k: int, logs: dict[str, np.ndarray]) -> None:
-        """Write this sample's signals."""
-        logs["S"][k] = self._last_s
-        logs["eps"][k] = self.eps
-        logs["nn"][k] = self._last_y
-        net = self.net
-        logs["norm_W"][k] = np.linalg.norm(net.W)
-        logs["norm_V"][k] = np.linalg.norm(net.V)
-        logs["norm_m"][k] = np.linalg.norm(net.m)
-        logs["norm_s"][k] = np.linalg.norm(net.s)
-        logs["s_clamped"][k] = self._n_clamped
+    def log_values(self, names: Collection[str]) -> dict[str, np.ndarray]:
+        """This sample's signals (B, ...); the parameter norms only when asked for."""
+        out: dict[str, np.ndarray] = {"S": self._last_s, "eps": self.eps, "nn": self._last_y}
+        out["s_clamped"] = self._n_clamped
+        norm = np.linalg.norm
+        for name in ("W", "V", "m", "s"):
+            if f"norm_{name}" in names:
+                arr = getattr(self, name)
+                out[f"norm_{name}"] = np.array([norm(a) for a in arr])
+        return out
 
     def config(self) -> dict[str, Any]:
         """Name, gains, seed, torque map, initialisation."""

@@ -34,12 +34,12 @@ Logged ``S`` is the unweighted S of Eq. 2.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Collection
 
 import numpy as np
 
+from ..checks import as_joint_vector
 from ..exceptions import ConfigurationError
-from ..plant import as_joint_vector
 from ..robot import Robot
 from . import REGISTRY
 from .smnn import SMNN
@@ -84,6 +84,7 @@ class WeightedSMNN(SMNN):
     """
 
     name = WEIGHTED_SMNN
+    member_arrays = (*SMNN.member_arrays, "_w", "_sqrt_w")
 
     def __init__(self, robot: Robot, weights: Any = None, **smnn_options: Any):
         if weights is None:
@@ -95,25 +96,25 @@ class WeightedSMNN(SMNN):
         if np.any(d <= 0):
             raise ConfigurationError(f"weights must be > 0, got {d.tolist()}")
         self.weights = d
-        self._sqrt_w = np.sqrt(d)
+        self._w = d[None]
+        self._sqrt_w = np.sqrt(d)[None]
         super().__init__(robot, **smnn_options)
 
     def sliding_surface(self, e: np.ndarray, de: np.ndarray) -> np.ndarray:
         """The weighted D S (Eq. 2 times D): what the laws of Eqs. 17-20 see."""
-        return self.weights * super().sliding_surface(e, de)
+        return self._w * super().sliding_surface(e, de)
 
     def robust_term(self, s_vec: np.ndarray) -> np.ndarray:
         """Us = eps D^(-1/2) sgn(S) (sgn(D S) = sgn(S)); zero for the NN-only ablation."""
         return super().robust_term(s_vec) / self._sqrt_w
 
-    def eps_rate(self, s_vec: np.ndarray) -> float:
+    def eps_rate(self, s_vec: np.ndarray) -> np.ndarray:
         """Eps' = eta5 ||D^(1/2) S||_1 = eta5 ||D^(-1/2) (D S)||_1."""
         return super().eps_rate(s_vec / self._sqrt_w)
 
-    def write_log(self, k: int, logs: dict[str, np.ndarray]) -> None:
+    def log_values(self, names: Collection[str]) -> dict[str, np.ndarray]:
         """SMNN's signals, with the unweighted S."""
-        super().write_log(k, logs)
-        logs["S"][k] = self._last_s / self.weights
+        return {**super().log_values(names), "S": self._last_s / self._w}
 
     def config(self) -> dict[str, Any]:
         """SMNN's configuration plus the weights and where they came from."""

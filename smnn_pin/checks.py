@@ -1,0 +1,45 @@
+"""Argument checks shared by the plant, the controllers and the sensors (no dynamics here).
+
+A lower layer than everything that uses it: a controller imports these checks,
+never the plant.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .exceptions import ConfigurationError, ShapeError
+
+
+def as_joint_vector(value: Any, nv: int, name: str, *, nonnegative: bool = True) -> np.ndarray:
+    """Broadcast a scalar or (nv,) value to a float (nv,) array, checking it.
+
+    Raises:
+        ShapeError: Not a scalar nor (nv,).
+        ConfigurationError: Not finite, or negative when ``nonnegative``.
+    """
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    if arr.shape == (1,):
+        arr = np.full(nv, arr[0])
+    if arr.shape != (nv,):
+        raise ShapeError(name, f"() or ({nv},)", arr.shape)
+    if not np.all(np.isfinite(arr)):
+        raise ConfigurationError(f"{name} must be finite, got {arr.tolist()}")
+    if nonnegative and np.any(arr < 0):
+        raise ConfigurationError(f"{name} must be >= 0, got {arr.tolist()}")
+    return arr
+
+
+def positive_joint_vector(value: Any, nv: int, name: str) -> np.ndarray:
+    """:func:`as_joint_vector` that also refuses zero and negative entries.
+
+    Raises:
+        ShapeError: Not a scalar nor (nv,).
+        ConfigurationError: Not finite, or not > 0.
+    """
+    arr = as_joint_vector(value, nv, name, nonnegative=False)
+    if np.any(arr <= 0):
+        raise ConfigurationError(f"{name} must be > 0, got {arr.tolist()}")
+    return arr

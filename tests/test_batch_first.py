@@ -1,0 +1,178 @@
+"""One law, one loop: a batch member gives its single run's torques bit for bit, for every option.
+
+Each case builds B >= 5 members that differ in seeds, gains and payloads (and
+sensor options), runs them once as a lockstep batch and once each alone (batches
+of one) in this process, and asks for the same torques, states and logs, bit for
+bit. The sampled sliding-mode controllers are chaotic, so anything but the same
+floating-point operations per member would show within the run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from smnn_pin.batch import simulate_batch
+from smnn_pin.controllers import REGISTRY
+from smnn_pin.plant import Plant, PlantBatch
+from smnn_pin.scenario import Scenario, run
+
+#: Short paper-arm runs at Ts = 1 ms, h = 0.5 ms, with the payload (t = 0.1 s) and the
+#: disturbance (t = 0.2 s) inside the horizon; Case 2 (friction) on every other member.
+SHORT = dict(horizon=0.3, substep=5e-4, payload_time=0.1, disturbance_time=0.2)
+PAYLOADS = (0.0, 0.5, 1.0, 2.0, 3.0)
+
+
+def _members(controller: str, options: list[dict], sensors: list | None = None) -> list[Scenario]:
+    """Five members: seeds 0..4, the given per-member options, five payloads, cases alternating."""
+    sensors = sensors or [None] * len(options)
+    return [
+        Scenario(
+            controller=controller,
+            controller_options=opts,
+            seed=i,
+            payload_mass=PAYLOADS[i % 5],
+            case=1 + i % 2,
+            sensor=sensor,
+            **SHORT,
+        )
+        for i, (opts, sensor) in enumerate(zip(options, sensors))
+    ]
+
+
+def _assert_member_is_single(members: list[Scenario]) -> None:
+    batch = simulate_batch(members, record="full", threads=1)
+    for sc, member in zip(members, batch):
+        single = run(sc)
+        got = member.result
+        for name in ("tau_cmd", "tau", "q", "v", "e"):
+            assert np.array_equal(getattr(single, name), getattr(got, name), equal_nan=True), (sc, name)
+        assert sorted(single.logs) == sorted(got.logs)
+        for name, arr in single.logs.items():
+            assert np.array_equal(arr, got.logs[name], equal_nan=True), (sc, name)
+        assert single.events == got.events
+        assert single.divergence == got.divergence
+
+
+LAMS = [{"lam": lam} for lam in (12.0, 8.0, 15.0, [10.0, 14.0], 20.0)]
+ETAS = [{"eta": [45.0 * f, 45.0, 5.0, 5.0 * f, 48.0 * f]} for f in (1.0, 0.5, 2.0, 1.5, 0.8)]
+
+CONTROLLER_CASES = {
+    "ct": ("ct", LAMS),
+    "pd": ("pd", [{"lam": lam} for lam in (12.0, 8.0, 15.0, 10.0, 20.0)]),
+    "pd-gains": ("pd", [{"kp": 100.0 * (i + 1), "kd": 10.0 + i} for i in range(5)]),
+    "smnn": ("smnn", [{**a, **b} for a, b in zip(LAMS, ETAS)]),
+    "smnn-identity": ("smnn", [{"torque_map": "identity", "hidden": 7, **e} for e in ETAS]),
+    "nn": ("nn", ETAS),
+    "smnn:weighted": ("smnn:weighted", ETAS),
+    "smnn:weighted-given": ("smnn:weighted", [{"weights": [1.0, 0.1 * (i + 1)]} for i in range(5)]),
+    "nn:weighted": ("nn:weighted", ETAS),
+    "smnn:practical": ("smnn:practical", [{"gain": g} for g in (200.0, 100.0, 300.0, 150.0, 250.0)]),
+    "custom-fixed": ("smnn:custom", [{"boundary": "fixed", "phi": 0.01 * (i + 1)} for i in range(5)]),
+    "custom-adaptive-deadzone": (
+        "smnn:custom",
+        [
+            {"boundary": "adaptive", "gain": 100.0 + 50 * i, "eps_law": "deadzone", "eps0": 50.0 + i}
+            for i in range(5)
+        ],
+    ),
+    "custom-leak-projection": (
+        "smnn:custom",
+        [
+            {"sigma": [0.0, 0.5, 1.0, 0.0, 2.0][i], "eps_max": [None, 5.0, 20.0, 50.0, None][i]}
+            for i in range(5)
+        ],
+    ),
+    # limits low enough that some samples are scaled (and frozen) and some are not
+    "custom-scaling-antiwindup": (
+        "smnn:custom",
+        [{"torque_limit": [30.0, 60.0, 90.0, [40.0, 20.0], 200.0][i], "anti_windup": True} for i in range(5)],
+    ),
+    "custom-scaling-no-antiwindup": (
+        "smnn:custom",
+        [{"torque_limit": 40.0 + 10 * i, "anti_windup": False} for i in range(5)],
+    ),
+    "custom-velocity-filter": (
+        "smnn:custom",
+        [{"velocity_cutoff": 10.0 + 5 * i, "boundary": "adaptive", "gain": 200.0} for i in range(5)],
+    ),
+}
+
+
+def test_every_registered_controller_has_a_case():
+    assert {name for name, _ in CONTROLLER_CASES.values()} == set(REGISTRY)
+
+
+@pytest.mark.parametrize("case", sorted(CONTROLLER_CASES))
+def test_controller_members_equal_single_runs(case):
+    controller, options = CONTROLLER_CASES[case]
+    _assert_member_is_single(_members(controller, options))
+
+
+def test_scaling_case_does_scale_and_freeze():
+    """The anti-windup case exercises both branches (else it would not test the freezing)."""
+    controller, options = CONTROLLER_CASES["custom-scaling-antiwindup"]
+    scales = [run(sc).logs["scale"] for sc in _members(controller, options)]
+    assert all((s < 1.0).any() for s in scales[:2])  # the low limits scale some samples
+    assert all((s == 1.0).any() for s in scales)  # and leave others alone
+
+
+SENSOR_CASES = {
+    "encoder": [{"counts_per_rev": 2 ** (10 + i)} for i in range(5)],
+    "fd": [{"velocity": "fd"} for _ in range(5)],
+    "noise": [{"velocity_noise": 0.001 * (i + 1)} for i in range(5)],
+    "low-pass": [{"cutoff_hz": 10.0 * (i + 1)} for i in range(5)],
+    "all": [
+        {"counts_per_rev": 4096 * (i + 1), "velocity": "fd", "velocity_noise": 0.01, "cutoff_hz": 30.0 + i}
+        for i in range(5)
+    ],
+    # exact members next to sensor members, each option on its own
+    "mixed": [
+        None,
+        {"counts_per_rev": 8192},
+        {"velocity": "fd"},
+        {"velocity_noise": 0.002},
+        {"cutoff_hz": 25.0},
+    ],
+}
+
+
+@pytest.mark.parametrize("case", sorted(SENSOR_CASES))
+@pytest.mark.parametrize("controller", ["ct", "smnn"])
+def test_sensor_members_equal_single_runs(case, controller):
+    sensors = SENSOR_CASES[case]
+    _assert_member_is_single(_members(controller, [{}] * len(sensors), sensors))
+
+
+def test_mixed_controllers_sensors_and_references_share_a_batch():
+    members = [
+        Scenario(controller="ct", seed=0, **SHORT),
+        Scenario(controller="smnn:practical", seed=1, reference="triangle", case=2, **SHORT),
+        Scenario(controller="smnn:weighted", seed=2, sensor={"velocity_noise": 0.01}, **SHORT),
+        Scenario(controller="smnn", seed=3, payload_mass=2.0, sensor={"counts_per_rev": 4096}, **SHORT),
+        Scenario(controller="pd", seed=4, case=2, torque_limit=[40.0, 15.0], **SHORT),
+        Scenario(controller="nn", seed=5, **SHORT),
+    ]
+    _assert_member_is_single(members)
+
+
+def test_continuous_joints_run_batched():
+    common = dict(robot="double_pendulum_continuous", horizon=0.2, substep=1e-3, payload_time=0.1)
+    members = [
+        Scenario(controller="ct", controller_options={"lam": 8.0 + i}, seed=i, case=1 + i % 2, **common)
+        for i in range(3)
+    ] + [Scenario(controller="smnn", seed=i, payload_fraction=0.05 * i, **common) for i in range(3)]
+    _assert_member_is_single(members)
+
+
+def test_a_plant_batch_conserves_each_members_energy(two_link):
+    """Three free arms from three states, zero torque, one batch: E constant to 1e-8 relative each."""
+    plants = PlantBatch([Plant(two_link) for _ in range(3)])
+    q = np.array([[0.3, 0.8], [-1.0, 0.2], [2.0, -1.5]])
+    v = np.array([[0.0, 0.0], [1.0, -0.5], [0.0, 2.0]])
+    energy = [two_link.kinetic_energy(qi, vi) + two_link.potential_energy(qi) for qi, vi in zip(q, v)]
+    qt, vt = plants.advance(0.0, q, v, np.zeros((3, 2)), 20000, 1e-4)
+    assert np.abs(qt - q).max() > 1.0
+    for qi, vi, e0 in zip(qt, vt, energy):
+        e1 = two_link.kinetic_energy(qi, vi) + two_link.potential_energy(qi)
+        assert abs(e1 - e0) <= 1e-8 * abs(e0)
