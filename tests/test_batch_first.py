@@ -16,6 +16,7 @@ from smnn_pin.batch import simulate_batch
 from smnn_pin.controllers import REGISTRY
 from smnn_pin.plant import Plant, PlantBatch
 from smnn_pin.scenario import Scenario, run
+from smnn_pin.studies.sweep import Sweep, run_sweep
 
 #: Short paper-arm runs at Ts = 1 ms, h = 0.5 ms, with the payload (t = 0.1 s) and the
 #: disturbance (t = 0.2 s) inside the horizon; Case 2 (friction) on every other member.
@@ -176,3 +177,24 @@ def test_a_plant_batch_conserves_each_members_energy(two_link):
     for qi, vi, e0 in zip(qt, vt, energy):
         e1 = two_link.kinetic_energy(qi, vi) + two_link.potential_energy(qi)
         assert abs(e1 - e0) <= 1e-8 * abs(e0)
+
+
+def test_a_sweep_of_every_kind_of_controller_with_a_sensor_axis_runs_batched():
+    base = Scenario(horizon=0.2, substep=1e-3, payload_time=0.1, disturbance_time=0.15, case=2)
+    sweep = Sweep(
+        base,
+        {
+            "controller": ("ct", "smnn", "smnn:practical", "smnn:weighted"),
+            "counts_per_rev": (1024, 65536),
+            "velocity_noise": (0.0, 0.01),
+        },
+    )
+    table = run_sweep(sweep, workers=1, progress=False)
+    assert len(table.rows) == 16
+    assert [row["mode"] for row in table.rows] == ["batch"] * 16
+    for row, r in zip(table.rows, sweep.runs()):  # the sensor axes reach the runs
+        assert r.scenario.sensor == {
+            "counts_per_rev": row["counts_per_rev"],
+            "velocity_noise": row["velocity_noise"],
+        }
+        assert row["rms_e"] > 0

@@ -83,7 +83,7 @@ def test_table_rows_recomputed_from_single_runs(local):
     for row, r in zip(local.rows, SWEEP.runs()):
         single = run(r.scenario)
         metrics = compute_metrics(single, phase_bounds(r.scenario))
-        assert row["mode"] == ("single" if r.values["controller"] == "smnn:practical" else "batch")
+        assert row["mode"] == "batch"  # every controller runs batched (issue 12)
         for key, val in r.values.items():
             assert row[key] == val
         assert row["diverged"] == single.diverged
@@ -204,12 +204,20 @@ def test_unreachable_scheduler():
         DaskExecutor("tcp://127.0.0.1:9", timeout=1.0)
 
 
-def test_plan_cuts_batches_and_keeps_unbatchable_runs_apart():
+def test_plan_cuts_batches_and_keeps_unbatchable_runs_apart(monkeypatch):
+    from smnn_pin.controllers import REGISTRY, PracticalPreset
+
+    class Lone(PracticalPreset):  # a controller that opts out of batches runs alone
+        batchable = False
+
+    monkeypatch.setitem(REGISTRY, "smnn:practical", Lone)
     tasks = plan(SWEEP.runs(), slots=2, batch_size=5)
     batched = [r.run for t in tasks if t.batch for r in t.runs]
     alone = [r.run for t in tasks if not t.batch for r in t.runs]
     assert sorted(batched + alone) == list(range(24))
-    assert all(r.values["controller"] == "smnn:practical" for t in tasks if not t.batch for r in t.runs)
+    assert alone and all(
+        r.values["controller"] == "smnn:practical" for t in tasks if not t.batch for r in t.runs
+    )
     assert all(len(t.runs) <= 5 for t in tasks if t.batch)
 
 

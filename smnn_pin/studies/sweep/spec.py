@@ -71,6 +71,15 @@ AXES: dict[str, AxisSpec] = {
     "lam": AxisSpec("option:lam", "float", "controller bandwidth lam [1/s]", "lam [1/s]"),
     "hidden": AxisSpec("option:hidden", "int", "SMNN hidden neurons", "hidden neurons"),
     "torque_map": AxisSpec("option:torque_map", "str", "SMNN torque map: nominal or identity"),
+    "counts_per_rev": AxisSpec(
+        "sensor:counts_per_rev", "int", "encoder counts per revolution (joint sensor)", "encoder counts/rev"
+    ),
+    "velocity_noise": AxisSpec(
+        "sensor:velocity_noise",
+        "float",
+        "velocity noise std [rad/s] (joint sensor)",
+        "velocity noise [rad/s]",
+    ),
 }
 
 
@@ -164,13 +173,17 @@ class Sweep:
             values = dict(zip(names, combo))
             fields: dict[str, Any] = {}
             options = dict(self.base.controller_options)
+            sensor = dict(self.base.sensor) if self.base.sensor is not None else None
             for axis, val in values.items():
                 target = AXES[axis].target
                 if target.startswith("option:"):
                     options[target[7:]] = val
+                elif target.startswith("sensor:"):
+                    sensor = {**(sensor or {}), target[7:]: val}
                 else:
                     fields[target] = val
             fields["controller_options"] = options
+            fields["sensor"] = sensor
             try:
                 scenario = self.base.with_(**fields)
             except ConfigurationError as err:
