@@ -14,6 +14,7 @@ import pytest
 
 from smnn_pin.batch import simulate_batch
 from smnn_pin.controllers import REGISTRY
+from smnn_pin.metrics import compute_metrics
 from smnn_pin.plant import Plant, PlantBatch
 from smnn_pin.scenario import Scenario, run
 from smnn_pin.studies.sweep import Sweep, run_sweep
@@ -198,3 +199,74 @@ def test_a_sweep_of_every_kind_of_controller_with_a_sensor_axis_runs_batched():
             "velocity_noise": row["velocity_noise"],
         }
         assert row["rms_e"] > 0
+
+
+#: The paper's CT runs (10 s, Ts = 1 ms, h = 0.1 ms, phases 0-2-6-10 s) as computed by the code
+#: before the batch-first rewrite (commit 57a0fc1, on the machine of that change). Tolerance 1e-9
+#: relative, not bits: stored floats from another computation, and another machine's BLAS may
+#: round the mass-matrix products differently (CT is not chaotic, so a few ulps stay a few ulps).
+PAPER_CT = {
+    (1, "sinusoid"): {
+        "rms_error": [
+            [0.00029680007102009514, 0.0005092206859955199],
+            [0.04391462835720883, 0.05509871192996471],
+            [0.04915464473895206, 0.06494399675797238],
+        ],
+        "max_abs_error": [
+            [0.0008257126100684187, 0.0014328048702761942],
+            [0.07842157623030777, 0.09582258354809003],
+            [0.09041486946702015, 0.1403784358501594],
+        ],
+        "rms_torque": [131.9420750239191, 55.55609203313972],
+    },
+    (1, "triangle"): {
+        "rms_error": [
+            [0.00017765464322586332, 0.0003348693574418256],
+            [0.03407073271567408, 0.04407924850036765],
+            [0.04008829757506007, 0.05816215939149686],
+        ],
+        "max_abs_error": [
+            [0.0004057320410708609, 0.0007787079559187227],
+            [0.06346996539521943, 0.08296508473338648],
+            [0.07176608040380594, 0.12223560023231761],
+        ],
+        "rms_torque": [127.28083182126815, 57.599903535709366],
+    },
+    (2, "sinusoid"): {
+        "rms_error": [
+            [0.06365598852462709, 0.16649099062841974],
+            [0.08471118354446568, 0.17898519864037815],
+            [0.0846963221436787, 0.1768572801386117],
+        ],
+        "max_abs_error": [
+            [0.11409974013702684, 0.2970708204545145],
+            [0.13873193394694716, 0.28188832002112907],
+            [0.14878934382031084, 0.3108419529242418],
+        ],
+        "rms_torque": [135.90166559260535, 56.225123128514255],
+    },
+    (2, "triangle"): {
+        "rms_error": [
+            [0.05507182057259233, 0.142512670914946],
+            [0.07421662520404372, 0.15588680792638282],
+            [0.07416988454227869, 0.15423397821762586],
+        ],
+        "max_abs_error": [
+            [0.09944345150742151, 0.2556280229800073],
+            [0.12433426832631944, 0.2572042594856998],
+            [0.13281016870920237, 0.2824164549010113],
+        ],
+        "rms_torque": [132.1036184793204, 57.63598559043417],
+    },
+}
+
+
+@pytest.mark.parametrize("key", sorted(PAPER_CT))
+def test_paper_ct_numbers_are_unchanged(key):
+    case, reference = key
+    metrics = compute_metrics(run(Scenario(controller="ct", case=case, reference=reference)))
+    want = PAPER_CT[key]
+    for i, phase in enumerate(metrics["phases"]):
+        np.testing.assert_allclose(phase["rms_error"], want["rms_error"][i], rtol=1e-9, atol=0)
+        np.testing.assert_allclose(phase["max_abs_error"], want["max_abs_error"][i], rtol=1e-9, atol=0)
+    np.testing.assert_allclose(metrics["rms_torque"], want["rms_torque"], rtol=1e-9, atol=0)
