@@ -87,6 +87,8 @@ class BatchModel:
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) by CRBA per member, (B, nv, nv)."""
         crba, model, data = pin.crba, self.model, self.data
+        if len(q) == 1:
+            return crba(model, data, q[0])[None]
         return np.array([crba(model, data, qi) for qi in q])
 
     def nle(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -100,6 +102,8 @@ class BatchModel:
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """G(q) per member, (B, nv)."""
         grav, model, data = pin.computeGeneralizedGravity, self.model, self.data
+        if len(q) == 1:
+            return grav(model, data, q[0])[None]
         return np.array([grav(model, data, qi) for qi in q])
 
     def aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, pool: Any = None) -> np.ndarray:

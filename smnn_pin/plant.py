@@ -16,7 +16,7 @@ describes one plant (its robot, friction, disturbance, events, limits); its
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -307,6 +307,7 @@ class PlantBatch:
         self.omegas = sorted({float(w) for w in self.omega[np.isfinite(self.t_on)]})
         self.first_on = float(self.t_on.min()) if self.size else np.inf
         self._groups: list[tuple[Any, Any]] | None = None
+        self._stages: tuple[Any, ...] | None = None
         self._single = (
             BatchModel(self.plants[0].robot.model, self.plants[0].robot.data) if self.size else None
         )
@@ -403,49 +404,125 @@ class PlantBatch:
     def advance(
         self, t0: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n_sub: int, h: float
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Integrate ``n_sub`` RK4 steps of size ``h`` from (q, v) (B, nq), (B, nv) at ``t0``, tau held."""
+        """Integrate ``n_sub`` RK4 steps of size ``h`` from (q, v) (B, nq), (B, nv) at ``t0``, tau held.
+
+        A batch of one integrates its row as (nq,), (nv,) vectors with plain
+        ``pin.aba`` calls: the same elementwise operations, so the same bits,
+        without the batch's indexing.
+        """
         dist = bool(np.any(t0 + n_sub * h > self.t_on)) if self.omegas else False
+        if self.size == 1:
+            q1, v1 = self._rk4(self._acc_one(tau[0], dist), t0, q[0], v[0], n_sub, h, self._integ_one)
+            return q1[None], v1[None]
+        return self._rk4(self._acc_many(tau, dist), t0, q, v, n_sub, h, self._integ_many)
+
+    def _acc_one(self, tau: np.ndarray, dist: bool) -> Callable[[float, np.ndarray, np.ndarray], np.ndarray]:
+        """Q''(t, q, v) of the only member, on (n,) vectors."""
+        robot, aba, world = self.plants[0].robot, pin.aba, ABA_CONVENTION
+        model, data = robot.model, robot.data
+        if not self.any_fric and not dist:  # no state- or time-dependent external torque: ABA directly
+
+            def acc(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+                return aba(model, data, q, v, tau, world)
+
+            return acc
+        friction = Friction(self.friction.viscous[0], self.friction.coulomb[0]) if self.any_fric else None
+        amp, omega, t_on, law = self.amp[0], float(self.omega[0]), float(self.t_on[0]), Disturbance.law
+
+        def acc(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+            ext = None if friction is None else friction.torque(v)
+            if dist and t >= t_on:
+                tl = law(amp, omega, t)
+                ext = tl if ext is None else ext + tl
+            return aba(model, data, q, v, tau if ext is None else tau - ext, world)
+
+        return acc
+
+    def _acc_many(self, tau: np.ndarray, dist: bool) -> Callable[[float, np.ndarray, np.ndarray], np.ndarray]:
+        """Q''(t, q, v) of every member, on (B, n) arrays."""
         if not self.any_fric and not dist:  # no state- or time-dependent external torque: ABA directly
             aba = self._aba
 
             def acc(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
                 return aba(q, v, tau)
 
-        else:
-            accel = self.acceleration
+            return acc
+        accel = self.acceleration
 
-            def acc(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-                return accel(t, q, v, tau, dist)
+        def acc(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+            return accel(t, q, v, tau, dist)
 
-        if not self.euclidean:
-            return self._advance_lie(acc, t0, q, v, n_sub, h)
-        h2, h6, hh2, hh6 = 0.5 * h, h / 6.0, 0.5 * h * h, h * h / 6.0
-        hh4 = 0.25 * h * h
-        for j in range(n_sub):
-            # Classical RK4 on (q' = v, v' = a) with the q stages folded:
-            # q2 = q + h/2 v, q3 = q2 + h^2/4 a1, q4 = q + h v + h^2/2 a2,
-            # q+ = q + h v + h^2/6 (a1 + a2 + a3). 24 vector operations per step.
-            t = t0 + j * h
-            a1 = acc(t, q, v)
-            q2 = q + h2 * v
-            a2 = acc(t + h2, q2, v + h2 * a1)
-            a3 = acc(t + h2, q2 + hh4 * a1, v + h2 * a2)
-            qhv = q + h * v
-            a4 = acc(t + h, qhv + hh2 * a2, v + h * a3)
-            q = qhv + hh6 * (a1 + a2 + a3)
-            v = v + h6 * (a1 + 2.0 * (a2 + a3) + a4)
-        return q, v
+        return acc
 
-    def _advance_lie(
-        self, acc: Any, t0: float, q: np.ndarray, v: np.ndarray, n_sub: int, h: float
+    def _integ_one(self, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
+        return pin.integrate(self.plants[0].robot.model, q, dv)
+
+    def _integ_many(self, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
+        model, integrate = self.plants[0].robot.model, pin.integrate
+        return np.array([integrate(model, qi, dvi) for qi, dvi in zip(q, dv)])
+
+    def _rk4(
+        self,
+        acc: Callable[[float, np.ndarray, np.ndarray], np.ndarray],
+        t0: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        n_sub: int,
+        h: float,
+        integ: Callable[[np.ndarray, np.ndarray], np.ndarray],
     ) -> tuple[np.ndarray, np.ndarray]:
-        """RK4 on the configuration manifold (continuous joints): stages via pin.integrate per member."""
-        model = self.plants[0].robot.model
-        integrate = pin.integrate
+        """Classical RK4 with the torque held, on (n,) or (B, n) states."""
+        if not self.euclidean:
+            return self._rk4_lie(acc, t0, q, v, n_sub, h, integ)
+        if self._stages is None or self._stages[0].shape[2:] != q.shape:
+            self._stages = self._stage_views(q.shape)
+        buf, x, tmp, states, slopes, accs = self._stages
+        x[0] = q
+        x[1] = v
+        h2, h6 = 0.5 * h, h / 6.0
+        mul, add, copyto = np.multiply, np.add, np.copyto
+        (q1, q2, q3, q4), (v1, v2, v3, v4) = states[0], states[1]
+        (k1, k2, k3, k4), (a1, a2, a3, a4) = slopes, accs
+        x2, x3, x4 = buf[1, :2], buf[2, :2], buf[3, :2]
+        for j in range(n_sub):
+            # Classical RK4 on X = (q, v), X' = K = (v, a): stage s keeps (q_s, v_s, a_s) in one
+            # buffer, so K_s = (v_s, a_s) is a view and each stage is one multiply-add over q and v.
+            t = t0 + j * h
+            copyto(a1, acc(t, q1, v1))
+            add(x, mul(k1, h2, out=tmp), out=x2)
+            copyto(a2, acc(t + h2, q2, v2))
+            add(x, mul(k2, h2, out=tmp), out=x3)
+            copyto(a3, acc(t + h2, q3, v3))
+            add(x, mul(k3, h, out=tmp), out=x4)
+            copyto(a4, acc(t + h, q4, v4))
+            add(k2, k3, out=tmp)  # X+ = X + h/6 (K1 + 2 (K2 + K3) + K4)
+            tmp *= 2.0
+            tmp += k1
+            tmp += k4
+            tmp *= h6
+            x += tmp
+        return x[0].copy(), x[1].copy()
 
-        def integ(q: np.ndarray, dv: np.ndarray) -> np.ndarray:
-            return np.array([integrate(model, qi, dvi) for qi, dvi in zip(q, dv)])
+    @staticmethod
+    def _stage_views(shape: tuple[int, ...]) -> tuple[Any, ...]:
+        """The RK4 buffer (4 stages x (q, v, a)) for states of ``shape`` and its views, made once."""
+        buf = np.empty((4, 3, *shape))
+        states = ([buf[s, 0] for s in range(4)], [buf[s, 1] for s in range(4)])
+        slopes = [buf[s, 1:] for s in range(4)]
+        accs = [buf[s, 2] for s in range(4)]
+        return buf, buf[0, :2], np.empty((2, *shape)), states, slopes, accs
 
+    @staticmethod
+    def _rk4_lie(
+        acc: Callable[[float, np.ndarray, np.ndarray], np.ndarray],
+        t0: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        n_sub: int,
+        h: float,
+        integ: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """RK4 on the configuration manifold (continuous joints): stages via pin.integrate."""
         h2 = 0.5 * h
         for j in range(n_sub):
             t = t0 + j * h

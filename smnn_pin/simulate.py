@@ -212,6 +212,9 @@ class Lockstep:
         self.pos = [
             slice(None) if ids.size == act.size else np.searchsorted(act, ids) for _, ids in self.groups
         ]
+        #: Rows of the records the active members write (a slice while nobody has diverged).
+        self.rows: slice | np.ndarray = slice(None) if act.size == self.B else act
+        self.one_trajectory = self.refs[0].shape[1] == 1
         self.a_ref = self.ref_idx[act]
         self.one_ref = bool(np.all(self.a_ref == self.a_ref[0])) if act.size else True
 
@@ -236,6 +239,8 @@ class Lockstep:
         self._layout()
 
     def _sample(self, k: int) -> RefSample:
+        if self.one_trajectory:
+            return RefSample(self.refs[0][k], self.refs[1][k], self.refs[2][k], self.refs[3][k])
         if self.one_ref:
             r = self.a_ref[0]
             return RefSample(*(arr[k, r : r + 1] for arr in self.refs))
@@ -300,16 +305,16 @@ class Lockstep:
                             break
                         plants = self.plants
                         q, v = self.q, self.v
-                act = self.active
+                act, rows = self.active, self.rows
                 ref = self._sample(k)
                 if self.full:
-                    self.q_log[k, act] = q
-                    self.v_log[k, act] = v
+                    self.q_log[k, rows] = q
+                    self.v_log[k, rows] = v
                 if plants.euclidean:
-                    self.e_log[k, act] = ref.qm - q
+                    self.e_log[k, rows] = ref.qm - q
                 else:
                     ctrl0 = self.groups[0][0]
-                    self.e_log[k, act] = ctrl0.tracking_error(q, v, ref)[0]
+                    self.e_log[k, rows] = ctrl0.tracking_error(q, v, ref)[0]
                 qs, vs = (q, v) if sensor is None else sensor.measure(t, q, v)
                 if len(self.groups) == 1:
                     ctrl, ids = self.groups[0]
@@ -317,7 +322,7 @@ class Lockstep:
                     if names:
                         for name, val in ctrl.log_values(names).items():
                             if name in names:
-                                self.logs[name][k, ids] = val
+                                self.logs[name][k, rows] = val
                 else:
                     tau_c = np.empty((act.size, self.nv))
                     for (ctrl, ids), pos in zip(self.groups, self.pos):
@@ -328,9 +333,9 @@ class Lockstep:
                                 if name in names:
                                     self.logs[name][k, ids] = val
                 if self.full:
-                    self.cmd_log[k, act] = tau_c
+                    self.cmd_log[k, rows] = tau_c
                 tau = plants.limit(tau_c)
-                self.tau_log[k, act] = tau
+                self.tau_log[k, rows] = tau
                 if not np.vdot(tau, tau) < torque_limit2:
                     peak = np.abs(tau).max(axis=1)
                     if self._diverged(peak, "reached {:.3g} N m", k, k, "torque"):
