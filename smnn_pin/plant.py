@@ -422,10 +422,10 @@ class PlantBatch:
         model, data = robot.model, robot.data
         if not self.any_fric and not dist:  # no state- or time-dependent external torque: ABA directly
 
-            def acc(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+            def smooth(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
                 return aba(model, data, q, v, tau, world)
 
-            return acc
+            return smooth
         friction = Friction(self.friction.viscous[0], self.friction.coulomb[0]) if self.any_fric else None
         amp, omega, t_on, law = self.amp[0], float(self.omega[0]), float(self.t_on[0]), Disturbance.law
 
@@ -443,10 +443,10 @@ class PlantBatch:
         if not self.any_fric and not dist:  # no state- or time-dependent external torque: ABA directly
             aba = self._aba
 
-            def acc(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+            def smooth_many(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
                 return aba(q, v, tau)
 
-            return acc
+            return smooth_many
         accel = self.acceleration
 
         def acc(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
