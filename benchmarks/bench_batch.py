@@ -1,14 +1,16 @@
-"""Lockstep batches and sweeps against the single-run loop (issue 8, performance targets).
+"""Lockstep batches and sweeps against the single-run loop (issues 8 and 12, performance targets).
 
 Figures, each printed next to the single-run loop measured in this process:
 
 1. the single-run loop (``simulate``) of a 10 s computed-torque run on UR5,
    Ts = 1 ms, RK4 h = 1 ms (the paper's scenario rules: payload at 2 s,
    disturbance at 6 s);
-2. the per-run cost of the same run in a 256-run batch, 1 thread (target <= 0.08 s);
+2. the per-run cost of the same run in a 256-run batch, 1 thread (target <= 0.065 s);
 3. the same with 2 threads (target <= 0.045 s);
 4. an SMNN batch against the CT batch, 1 thread (target: within 1.5x);
-5. a 100-seed sweep of the paper's SMNN scenario (two-link arm, Case 2,
+5. a 32-run ``smnn:practical`` sweep against a 32-run CT sweep, same robot and
+   scenario, local executor (target <= 1.5x; every row must say mode = batch);
+6. a 100-seed sweep of the paper's SMNN scenario (two-link arm, Case 2,
    h = 0.1 ms, 10 s) on this machine's cores, local executor (target <= 20 s),
    next to 100 times the single-run loop of one of its runs.
 
@@ -36,6 +38,7 @@ def parse() -> argparse.Namespace:
     p.add_argument("--seeds", type=int, default=100, help="seeds of the paper SMNN sweep")
     p.add_argument("--sweep-horizon", type=float, default=10.0, help="paper SMNN sweep run length [s]")
     p.add_argument("--omp-wait", choices=["passive", "active", "default"], default="passive")
+    p.add_argument("--sweep-runs", type=int, default=32, help="runs of the practical-vs-CT sweeps")
     return p.parse_args()
 
 
@@ -84,7 +87,7 @@ def main() -> None:
     print(f"  single-run loop, CT          {t_single:8.4f} s/run")
     rows = []
     t_ct1 = batch(ct, 1)
-    rows.append(("batch CT, 1 thread", t_ct1, 0.08 * args.horizon / 10))
+    rows.append(("batch CT, 1 thread", t_ct1, 0.065 * args.horizon / 10))
     t_ct2 = batch(ct, 2)
     rows.append(("batch CT, 2 threads", t_ct2, 0.045 * args.horizon / 10))
     t_sm1 = batch(smnn, 1)
@@ -95,6 +98,21 @@ def main() -> None:
     print(f"  SMNN batch / CT batch        {t_sm1 / t_ct1:8.2f}        target <= 1.5")
     t_sm_single = single(smnn, 1)
     print(f"  (single-run loop, SMNN       {t_sm_single:8.4f} s/run)")
+
+    def sweep_time(controller: str) -> tuple[float, set[str]]:
+        sweep = Sweep(ct.with_(controller=controller), {"seed": tuple(range(args.sweep_runs))})
+        start = time.perf_counter()
+        table = run_sweep(sweep, workers=1, progress=False)
+        return time.perf_counter() - start, {row["mode"] for row in table.rows}
+
+    t_ct_sweep, ct_modes = sweep_time("ct")
+    t_pr_sweep, pr_modes = sweep_time("smnn:practical")
+    print(f"UR5, {args.horizon:g} s, {args.sweep_runs}-run sweeps (seeds), 1 worker")
+    print(f"  CT sweep                     {t_ct_sweep:8.2f} s       modes {sorted(ct_modes)}")
+    print(
+        f"  smnn:practical sweep         {t_pr_sweep:8.2f} s       modes {sorted(pr_modes)}"
+        f"   {t_pr_sweep / t_ct_sweep:5.2f}x the CT sweep   target <= 1.5"
+    )
 
     paper = Scenario(controller="smnn", case=2, horizon=args.sweep_horizon, substep=1e-4)
     t_paper = single(paper, 1)

@@ -100,6 +100,7 @@ def main() -> None:
             )
     print()
     print("ratio = run / floor (run = the whole simulate() call, reference sampling included).")
+    print("targets (issue 12): ratio <= 2 on UR5 at h = 1 ms and on the paper's arm at h = 0.1 ms.")
 
 
 if __name__ == "__main__":

@@ -68,6 +68,8 @@ class Controller(abc.ABC):
     name: str = "controller"
     #: True if the controller takes a ``seed`` option (scenarios pass theirs).
     uses_seed: bool = False
+    #: False for a controller that cannot share a batch (sweeps then run it alone).
+    batchable: bool = True
     #: Attributes holding per-member constants, each an array with a leading member axis.
     member_arrays: tuple[str, ...] = ()
     #: Attributes holding per-member state made by :meth:`reset` (leading member axis; None allowed).
