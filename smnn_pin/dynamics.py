@@ -56,7 +56,8 @@ class BatchModel:
     """One robot model evaluated for B members at once.
 
     Args:
-        model: The Pinocchio model (kept by reference: a payload change on it is seen).
+        model: The Pinocchio model (kept by reference: with B = 1 a payload change on it is
+            seen; the batched calls use a pool copied from it on first use).
         data: Its data (default: a new one).
 
     Attributes:
@@ -70,14 +71,12 @@ class BatchModel:
         self.threads = 1
         self.min_columns = MIN_COLUMNS
         self._pool: Any = None
-        self._pool_key: bytes | None = None
+        self._zero_acc = np.zeros(model.nv)
 
     def pool(self) -> Any:
-        """The ``pin.ModelPool`` of the model as it is now (remade after a model change)."""
-        key = model_key(self.model)
-        if self._pool is None or key != self._pool_key:
+        """The ``pin.ModelPool`` of the model, made on first use (the model must not change after)."""
+        if self._pool is None:
             self._pool = pin.ModelPool(pin.Model(self.model), self.threads)
-            self._pool_key = key
         return self._pool
 
     def threads_for(self, columns: int) -> int:
@@ -94,7 +93,7 @@ class BatchModel:
     def nle(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """V(q, q') q' + G(q) per member, (B, nv): RNEA with zero acceleration."""
         if len(q) == 1:
-            return pin.rnea(self.model, self.data, q[0], v[0], np.zeros(v.shape[1]))[None]
+            return pin.rnea(self.model, self.data, q[0], v[0], self._zero_acc)[None]
         out = np.empty(v.shape)
         pin.rneaInParallel(self.threads_for(len(out)), self.pool(), q.T, v.T, np.zeros(v.shape).T, out.T)
         return out

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from smnn_pin.batch import simulate_batch
+from smnn_pin.batch import chunks_by_key, simulate_batch
 from smnn_pin.controllers import REGISTRY
 from smnn_pin.metrics import compute_metrics
 from smnn_pin.plant import Plant, PlantBatch
@@ -270,3 +270,34 @@ def test_paper_ct_numbers_are_unchanged(key):
         np.testing.assert_allclose(phase["rms_error"], want["rms_error"][i], rtol=1e-9, atol=0)
         np.testing.assert_allclose(phase["max_abs_error"], want["max_abs_error"][i], rtol=1e-9, atol=0)
     np.testing.assert_allclose(metrics["rms_torque"], want["rms_torque"], rtol=1e-9, atol=0)
+
+
+def test_chunks_by_key_keep_keys_apart_and_share_them_out():
+    scs = [Scenario(seed=i, substep=1e-4 if i % 3 else 5e-4) for i in range(10)]
+    chunks = chunks_by_key(scs, 2)
+    assert sorted(i for c in chunks for i in c) == list(range(10))
+    for chunk in chunks:
+        assert len({scs[i].substep for i in chunk}) == 1
+    assert len(chunks) == 4  # two keys, two parts each
+    assert chunks_by_key(scs[:1], 4) == [[0]]
+
+
+def test_practical_study_records_are_the_single_runs_records():
+    from smnn_pin.studies.practical.study import Job, run_record, run_records
+
+    jobs = [
+        Job(ctrl, cond, case, "sinusoid", seed, substep=5e-4, horizon=0.4)
+        for ctrl, cond, case, seed in (
+            ("practical SMNN", "exact", 1, 0),
+            ("CT", "exact", 2, 0),
+            ("practical SMNN", "noise", 2, 1),
+            ("practical SMNN", "encoder_fd", 1, 2),
+            ("CT", "all", 1, 0),
+        )
+    ]
+    batched = run_records(jobs, workers=1)
+    for job, rec in zip(jobs, batched):
+        single = run_record(job)
+        rec, single = (dict(r) for r in (rec, single))
+        rec.pop("wall_time_s"), single.pop("wall_time_s")
+        np.testing.assert_equal(rec, single)  # NaN (windows past the horizon) equals NaN here

@@ -31,7 +31,7 @@ Modules: :mod:`~smnn_pin.batch.members` (batch keys, :func:`unbatchable_reason`,
 from __future__ import annotations
 
 from .engine import MIN_COLUMNS, RECORD_MODES, default_threads, simulate_batch
-from .members import MemberResult, RobotCache, batch_key, robot_key, unbatchable_reason
+from .members import MemberResult, RobotCache, batch_key, chunks_by_key, robot_key, unbatchable_reason
 from .pools import _Pools as _Pools  # private, but tests spy on it here
 from .pools import model_key
 
@@ -41,6 +41,7 @@ __all__ = [
     "MemberResult",
     "RobotCache",
     "batch_key",
+    "chunks_by_key",
     "default_threads",
     "model_key",
     "robot_key",

@@ -9,7 +9,7 @@ back per member.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -29,6 +29,23 @@ def robot_key(scenario: Scenario) -> tuple[Any, ...]:
 def batch_key(scenario: Scenario) -> tuple[Any, ...]:
     """Scenarios with equal keys may share a batch: same robot, horizon, Ts and h."""
     return (*robot_key(scenario), float(scenario.horizon), float(scenario.ts), float(scenario.substep))
+
+
+def chunks_by_key(scenarios: Sequence[Scenario], parts: int) -> list[list[int]]:
+    """Indices of ``scenarios`` cut into batches: same :func:`batch_key` each, ``parts`` per key at most.
+
+    Each key's scenarios (in their order) are split into at most ``parts`` contiguous
+    chunks of near-equal size, so ``parts`` processes each get a share of every key.
+    """
+    by_key: dict[tuple[Any, ...], list[int]] = {}
+    for i, sc in enumerate(scenarios):
+        by_key.setdefault(batch_key(sc), []).append(i)
+    out: list[list[int]] = []
+    for idx in by_key.values():
+        n = max(1, min(parts, len(idx)))
+        size = -(-len(idx) // n)
+        out.extend(idx[k : k + size] for k in range(0, len(idx), size))
+    return out
 
 
 class RobotCache:

@@ -1,7 +1,11 @@
-"""The paper's runs as jobs: :class:`Job`, :func:`run_job` (one, in a worker), :func:`run_jobs` (the pool).
+"""The paper's runs as jobs: :class:`Job`, :func:`run_job`, :func:`run_job_batch`, :func:`run_jobs`.
 
-:func:`run_job` is sent to spawned worker processes, which import it by this
-module's path (``smnn_pin.studies.paper.workers``).
+:func:`run_job` runs one, :func:`run_job_batch` a lockstep batch of them (in a
+worker), :func:`run_jobs` the pool.
+
+:func:`run_job_batch` is sent to spawned worker processes, which import it by this
+module's path (``smnn_pin.studies.paper.workers``). A batch member is its single
+run bit for bit, so batching changes no saved number.
 """
 
 from __future__ import annotations
@@ -37,7 +41,24 @@ def run_job(job: Job) -> dict[str, Any]:
 
     Module-level so a spawned worker can unpickle it.
     """
-    result = run(job.scenario)
+    return _finish(job, run(job.scenario))
+
+
+def run_job_batch(jobs: Sequence[Job]) -> list[dict[str, Any]]:
+    """Run jobs that share robot, horizon, Ts and h as one lockstep batch; their records, in order.
+
+    Module-level so a spawned worker can unpickle it.
+    """
+    from ...batch import simulate_batch
+
+    if len(jobs) == 1:
+        return [run_job(jobs[0])]
+    members = simulate_batch([job.scenario for job in jobs], record="full", threads=1)
+    return [_finish(job, member.result) for job, member in zip(jobs, members)]
+
+
+def _finish(job: Job, result: Any) -> dict[str, Any]:
+    """Save and draw one job's run; its record."""
     save_result(result, Path(job.run_dir))
     if job.figure_path is not None or job.diagnostics_path is not None:
         from ...plots import save_diagnostics_figure, save_tracking_figure
@@ -68,7 +89,10 @@ def _init_worker() -> None:
 
 
 def run_jobs(jobs: Sequence[Job], workers: int | None = None, progress: bool = True) -> list[dict[str, Any]]:
-    """Run jobs in spawned worker processes (in this process if ``workers == 1``).
+    """Run jobs as lockstep batches in spawned worker processes (in this process if ``workers == 1``).
+
+    Jobs that share robot, horizon, Ts and h are cut into ``workers`` batches
+    (:func:`~smnn_pin.batch.chunks_by_key`).
 
     Args:
         jobs: The jobs.
@@ -87,26 +111,31 @@ def run_jobs(jobs: Sequence[Job], workers: int | None = None, progress: bool = T
         workers = os.cpu_count() or 1
     if workers < 1:
         raise ConfigurationError(f"workers must be >= 1, got {workers}")
+    from ...batch import chunks_by_key
+
     workers = max(1, min(workers, len(jobs)))
+    chunks = chunks_by_key([job.scenario for job in jobs], workers)
     bar = tqdm(total=len(jobs), desc="paper runs", unit="run", disable=not progress, dynamic_ncols=True)
     records: list[dict[str, Any] | None] = [None] * len(jobs)
     try:
         if workers == 1:
-            for i, job in enumerate(jobs):
-                records[i] = run_job(job)
-                bar.update()
+            for idx in chunks:
+                for i, rec in zip(idx, run_job_batch([jobs[i] for i in idx])):
+                    records[i] = rec
+                bar.update(len(idx))
         else:
             ctx = multiprocessing.get_context("spawn")
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker) as pool:
-                futures: dict[Future[dict[str, Any]], int] = {
-                    pool.submit(run_job, job): i for i, job in enumerate(jobs)
+                futures: dict[Future[list[dict[str, Any]]], list[int]] = {
+                    pool.submit(run_job_batch, [jobs[i] for i in idx]): idx for idx in chunks
                 }
                 try:
                     for fut in as_completed(futures):
-                        records[futures[fut]] = fut.result()
-                        rec = records[futures[fut]]
-                        bar.set_postfix_str(f"{rec['study']} seed {rec['seed']}: {rec['status']}")  # type: ignore[index]
-                        bar.update()
+                        idx = futures[fut]
+                        for i, rec in zip(idx, fut.result()):
+                            records[i] = rec
+                        bar.set_postfix_str(f"{rec['study']} seed {rec['seed']}: {rec['status']}")
+                        bar.update(len(idx))
                 except BaseException:
                     pool.shutdown(wait=True, cancel_futures=True)
                     raise

@@ -178,7 +178,21 @@ def run_record(job: Job) -> dict[str, Any]:
         ``max_e`` (whole run), ``eps_10``, ``eps_peak``, ``eps_max`` (projection bound),
         ``frozen_samples`` (scaled samples) or None, ``lost``, ``diverged``, ``nan``, ``t_end``.
     """
-    result = run(job.scenario())
+    return _record(job, run(job.scenario()))
+
+
+def run_record_batch(chunk: Sequence[Job]) -> list[dict[str, Any]]:
+    """:func:`run_record` of jobs sharing robot, horizon, Ts and h, run as one lockstep batch.
+
+    Each member is its single run bit for bit, so each record is :func:`run_record`'s.
+    """
+    from ...batch import simulate_batch
+
+    members = simulate_batch([job.scenario() for job in chunk], record="full", threads=1)
+    return [_record(job, member.result) for job, member in zip(chunk, members)]
+
+
+def _record(job: Job, result: Any) -> dict[str, Any]:
     return {
         "controller": job.controller,
         "condition": job.condition,
@@ -192,13 +206,27 @@ def run_record(job: Job) -> dict[str, Any]:
 
 
 def run_records(job_list: Sequence[Job], workers: int = 2) -> list[dict[str, Any]]:
-    """Run jobs in a pool of ``workers`` processes (1: in this process), in order."""
+    """Run jobs as lockstep batches in a pool of ``workers`` processes (1: in this process), in order.
+
+    Jobs that share robot, horizon, Ts and h are cut into ``workers`` batches
+    (:func:`~smnn_pin.batch.chunks_by_key`); the records are those of :func:`run_record`.
+    """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigurationError(f"workers must be an integer >= 1, got {workers!r}")
+    from ...batch import chunks_by_key
+
+    index = chunks_by_key([j.scenario() for j in job_list], workers)
+    chunks = [[job_list[i] for i in idx] for idx in index]
     if workers == 1:
-        return [run_record(j) for j in job_list]
-    with ProcessPoolExecutor(workers) as pool:
-        return list(pool.map(run_record, job_list))
+        done = [run_record_batch(c) for c in chunks]
+    else:
+        with ProcessPoolExecutor(workers) as pool:
+            done = list(pool.map(run_record_batch, chunks))
+    records: list[dict[str, Any]] = [{} for _ in job_list]
+    for idx, recs in zip(index, done):
+        for i, rec in zip(idx, recs):
+            records[i] = rec
+    return records
 
 
 def summarize(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
