@@ -410,7 +410,7 @@ class PlantBatch:
         ``pin.aba`` calls: the same elementwise operations, so the same bits,
         without the batch's indexing.
         """
-        dist = bool(np.any(t0 + n_sub * h > self.t_on)) if self.omegas else False
+        dist = t0 + n_sub * h > self.first_on  # some member's disturbance may act in this period
         if self.size == 1:
             q1, v1 = self._rk4(self._acc_one(tau[0], dist), t0, q[0], v[0], n_sub, h, self._integ_one)
             return q1[None], v1[None]
