@@ -101,5 +101,4 @@ nav:
       - Results and metrics: api/results.md
       - Animation (viz): api/viz.md
   - Development: development.md
-  # integrator: after merging i12, add here:
-  #   - Internals: internals.md                                     (i12)
+  - Internals: internals.md
