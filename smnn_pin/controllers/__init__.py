@@ -11,6 +11,8 @@ from .computed_torque import ComputedTorque
 from .pd_gravity import PDGravity
 from .practical import PRESETS, PracticalPreset, PracticalSMNN
 from .rbf import RBFNetwork
+from .slotine_li import SlotineLi
+from .smc import SlidingMode
 from .smnn import SMNN, NNOnly
 
 #: Name -> factory(robot, **options). Other modules register theirs here.
@@ -21,6 +23,8 @@ REGISTRY: dict[str, Callable[..., Controller]] = {
     "nn": NNOnly,
     "smnn:custom": PracticalSMNN,  # every practical option, all off by default
     "smnn:practical": PracticalPreset,  # the ``practical`` preset (README "Practical SMNN")
+    "slotine-li": SlotineLi,  # Slotine & Li 1987 adaptive, Pinocchio regressor
+    "smc": SlidingMode,  # classical sliding mode on the nominal model, boundary layer
 }
 
 
@@ -52,5 +56,7 @@ __all__ = [
     "PracticalPreset",
     "PracticalSMNN",
     "RBFNetwork",
+    "SlidingMode",
+    "SlotineLi",
     "make_controller",
 ]

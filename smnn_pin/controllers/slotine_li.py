@@ -1,0 +1,363 @@
+"""Slotine and Li's adaptive controller (Slotine & Li 1987), on any URDF through Pinocchio's regressor.
+
+With e = q_m - q (the project's convention) and per controller sample:
+
+    s     = e' + Lambda e
+    q_r'  = q_m' + Lambda e,        q_r'' = q_m'' + Lambda e'
+    tau   = Y(q, q', q_r', q_r'') a_hat + K_D s
+    a_hat' = Gamma Y^T s
+
+Y is the Slotine-Li regressor: Y a = M(q; a) q_r'' + C(q, q'; a) q_r' + G(q; a) for
+every parameter vector a, with C the Christoffel-symbol Coriolis matrix (the one for
+which M' - 2 C is skew-symmetric, which the Lyapunov proof needs).
+
+Sign. Slotine and Li write s_SL = q' - q_r' = -s and a_hat' = -Gamma Y^T s_SL,
+tau = Y a_hat - K_D s_SL. With the project's s = e' + Lambda e both signs flip:
+tau = Y a_hat + K_D s and a_hat' = +Gamma Y^T s (the same law).
+
+Parameters. a stacks, for every body of the nominal model (joints 1..n), Pinocchio's
+``Inertia.toDynamicParameters()``: [m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz,
+I_yz, I_zz] in the joint frame (I about the joint origin); p = 10 n. a_hat(0) is
+the nominal model's a (``a_nominal``). ``pin.computeJointTorqueRegressor(model, data,
+q, v, a)`` returns the (nv, p) matrix Y_P with Y_P(q, v, a) a = RNEA(q, v, a) for the
+same stacking.
+
+The Slotine-Li regressor from Pinocchio's. Pinocchio gives no Y(q, q', q_r', q_r'');
+its regressor is the plain one, Y_P(q, v, a) a = M a + C(q, v) v + G. We build Y_SL from
+it by polarisation: h(v, w) = C_Christoffel(q, v) w = sum_jk Gamma_ijk v_j w_k is the
+symmetric bilinear form whose quadratic form is h(v, v) = C(q, v) v = RNEA(q, v, 0) - G,
+so h(v, w) = [h(v + w, v + w) - h(v - w, v - w)] / 4, and
+
+    Y_SL(q, q', q_r', q_r'') = Y_P(q, 0, q_r'') + [Y_P(q, q' + q_r', 0) - Y_P(q, q' - q_r', 0)] / 4
+
+(the gravity columns of the last two cancel). Three regressor calls per sample.
+
+Friction (``friction``, default on). The plant's friction model, viscous plus Coulomb
+per joint, is linear in its coefficients, so Slotine and Li's law takes it as 2 nv
+more parameters (b_j, c_j) with regressor columns [diag(q'), diag(sgn q')], estimates
+started at 0 (the controller knows the form, not the values). ``friction=False`` is the
+rigid-body law alone; in Case 2 it then leaves the friction to K_D s and to the
+inertial parameters' drift (on the paper's arm, 0.020 rad RMS error after 2 s instead
+of 0.0007).
+
+Defaults, the same closed-loop bandwidth as computed torque. Lambda = lam = 12 1/s
+(the paper's) and K_D = lam diag(Mbar(q_home)) [N m s/rad]: with exact parameters
+and M(q) near Mbar(q_home), M s' = -K_D s - C s gives s' ~ -lam s, so e has the double
+pole at -lam of computed torque's e'' + 2 lam e' + lam^2 e = 0.
+
+Adaptation gain (``gamma``, ``gamma_scaling``). A Gamma = gamma I cannot suit every arm:
+the parameters span kg to 1e-4 kg m^2 (gamma = 20 I diverges on UR5, gamma = 5 I on
+the small so101 and z1). The default ``"inertial"`` scaling makes Gamma diagonal with
+entries gamma a_i^2 / Mbar_max for the bodies' parameters, a_i the natural size of
+parameter i (body j: m_j for its mass, m_j L_j for its first moments, m_j L_j^2 for
+its inertias, L_j its radius of gyration about the joint, :func:`parameter_scales`;
+Mbar_max the largest diagonal entry of Mbar(q_home)), and gamma lam_j^2 Mbar_jj(q_home)
+for joint j's friction coefficients, so every estimate adapts at a rate set by the
+arm's own inertia. gamma = 10 (``DEFAULT_GAMMA``), tuned on the paper's arm and
+checked on the zoo's eight arms; ``gamma_scaling="none"`` takes Gamma = diag(gamma).
+
+Projection (``projection``), after each Euler step:
+
+* ``"mass"`` (default): every body's mass estimate >= 0 (its first moment and
+  inertia are left as they are);
+* ``"physical"``: each body's 4x4 pseudo-inertia J = [[Sigma, h], [h^T, m]] with
+  Sigma = tr(I)/2 1 - I, h = m c, projected onto {J >= delta 1} by clipping its
+  eigenvalues at ``delta`` (default 1e-6): J positive definite is exactly mass > 0
+  and a positive-definite inertia about the CoM satisfying the triangle
+  inequalities (Wensing, Kim, Slotine 2017);
+* ``None``: the plain gradient law.
+
+The friction estimates are never projected: the sampled loop's half-period lag acts
+as a small negative damping, which the viscous estimate takes up by going slightly
+negative; clamping it at 0 pushed that lag into the inertial estimates instead (on
+the paper's arm with exact parameters, a drift of 1 % over 10 s, still growing,
+against 0.03 % unclamped).
+
+Sampled-data treatment as the SMNN: the torque at t_k uses a_hat(t_k); then
+a_hat(t_k+1) = P(a_hat(t_k) + Ts Gamma Y_k^T s_k) (explicit Euler at Ts, applied
+at the next sample; P the projection). The numerics are written over a leading batch axis
+(:func:`slotine_li_law`: states (B, nv), estimates (B, p)); the controller wraps them
+for one run with B = 1.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import ConfigurationError, ShapeError
+from ..plant import as_joint_vector
+from ..references import RefSample
+from ..robot import Robot
+from .base import Controller
+
+PROJECTIONS = (None, "mass", "physical")
+GAMMA_SCALINGS = ("inertial", "none")
+#: Default adaptation gain Gamma = DEFAULT_GAMMA * I.
+DEFAULT_GAMMA = 10.0
+
+
+def nominal_parameters(model: pin.Model) -> np.ndarray:
+    """Stacked dynamic parameters (10 n,) of bodies 1..n (Pinocchio's ``toDynamicParameters``)."""
+    return np.concatenate([model.inertias[i].toDynamicParameters() for i in range(1, model.njoints)])
+
+
+def slotine_li_regressor(
+    model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, vr: np.ndarray, ar: np.ndarray
+) -> np.ndarray:
+    """Y_SL (nv, 10 n) with Y_SL a = M(q; a) ar + C(q, v; a) vr + G(q; a), C by Christoffel symbols.
+
+    Built from three calls of ``pin.computeJointTorqueRegressor`` (see the module docstring).
+    """
+    zero = np.zeros(model.nv)
+    y = pin.computeJointTorqueRegressor(model, data, q, zero, ar).copy()
+    y_plus = pin.computeJointTorqueRegressor(model, data, q, v + vr, zero).copy()
+    y_minus = pin.computeJointTorqueRegressor(model, data, q, v - vr, zero)
+    y += 0.25 * (y_plus - y_minus)
+    return y
+
+
+def slotine_li_law(
+    model: pin.Model,
+    data: pin.Data,
+    q: np.ndarray,
+    v: np.ndarray,
+    e: np.ndarray,
+    de: np.ndarray,
+    dqm: np.ndarray,
+    ddqm: np.ndarray,
+    a_hat: np.ndarray,
+    lam: np.ndarray,
+    kd: np.ndarray,
+    gamma: np.ndarray,
+    friction: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The law over a batch: (tau (B, nv), s (B, nv), a_hat' (B, p)).
+
+    Args:
+        model: The nominal model (its inertias are not read: a_hat replaces them).
+        data: Its data.
+        q: Configurations (B, nq).
+        v: Velocities (B, nv).
+        e: Tracking error q_m - q (B, nv).
+        de: Its rate (B, nv).
+        dqm: Reference velocity (B, nv).
+        ddqm: Reference acceleration (B, nv).
+        a_hat: Parameter estimates (B, p).
+        lam: Lambda (nv,).
+        kd: K_D (nv,).
+        gamma: Diagonal of Gamma (p,).
+        friction: Append the friction columns [diag(q'), diag(sgn q')] to the regressor.
+    """
+    s = de + lam * e
+    vr = dqm + lam * e
+    ar = ddqm + lam * de
+    tau = np.empty_like(s)
+    rate = np.empty_like(a_hat)
+    for b in range(s.shape[0]):
+        y = slotine_li_regressor(model, data, q[b], v[b], vr[b], ar[b])
+        if friction:
+            y = np.hstack([y, np.diag(v[b]), np.diag(np.sign(v[b]))])
+        tau[b] = y @ a_hat[b] + kd * s[b]
+        rate[b] = gamma * (y.T @ s[b])
+    return tau, s, rate
+
+
+def project_parameters(
+    a_hat: np.ndarray, projection: str | None, n_rigid: int, delta: float = 1e-6
+) -> np.ndarray:
+    """Project estimates (B, p) in place (see the module docstring); the first ``n_rigid`` are the bodies'.
+
+    ``mass``: masses >= 0; ``physical``: pseudo-inertias >= delta 1; None changes nothing.
+    Friction estimates (after the bodies') are never projected.
+    """
+    if projection is None:
+        return a_hat
+    bodies = a_hat[:, :n_rigid].reshape(a_hat.shape[0], -1, 10)
+    if projection == "mass":
+        a_hat[:, :n_rigid:10] = np.maximum(bodies[..., 0], 0.0)
+        return a_hat
+    for b in range(bodies.shape[0]):
+        for i in range(bodies.shape[1]):
+            a_hat[b, 10 * i : 10 * i + 10] = _project_body(bodies[b, i], delta)
+    return a_hat
+
+
+def _project_body(p: np.ndarray, delta: float) -> np.ndarray:
+    """One body's parameters with its pseudo-inertia's eigenvalues clipped at ``delta``."""
+    m, h = p[0], p[1:4]
+    inertia = np.array([[p[4], p[5], p[7]], [p[5], p[6], p[8]], [p[7], p[8], p[9]]])
+    j = np.zeros((4, 4))
+    j[:3, :3] = 0.5 * np.trace(inertia) * np.eye(3) - inertia
+    j[:3, 3] = j[3, :3] = h
+    j[3, 3] = m
+    w, u = np.linalg.eigh(j)
+    if w.min() >= delta:
+        return p
+    j = (u * np.maximum(w, delta)) @ u.T
+    sigma = j[:3, :3]
+    inertia = np.trace(sigma) * np.eye(3) - sigma
+    return np.array(
+        [
+            j[3, 3],
+            *j[:3, 3],
+            inertia[0, 0],
+            inertia[0, 1],
+            inertia[1, 1],
+            inertia[0, 2],
+            inertia[1, 2],
+            inertia[2, 2],
+        ]
+    )
+
+
+def parameter_scales(model: pin.Model) -> np.ndarray:
+    """Each parameter's natural size (10 n,): body j's m_j, m_j L_j (first moments), m_j L_j^2 (inertias).
+
+    L_j = sqrt(tr(I_j) / (2 m_j)) is body j's radius of gyration about its joint's origin
+    (I_j the inertia about that origin); a massless body gets the model's mean mass and
+    a zero-inertia body the mean length.
+    """
+    masses, lengths = [], []
+    for i in range(1, model.njoints):
+        inertia = model.inertias[i]
+        tr = float(
+            np.trace(inertia.inertia + inertia.mass * pin.skew(inertia.lever).T @ pin.skew(inertia.lever))
+        )
+        masses.append(float(inertia.mass))
+        lengths.append(np.sqrt(tr / (2 * inertia.mass)) if inertia.mass > 0 and tr > 0 else np.nan)
+    m, length = np.array(masses), np.array(lengths)
+    m = np.where(m > 0, m, m[m > 0].mean() if np.any(m > 0) else 1.0)
+    length = np.where(np.isfinite(length), length, np.nanmean(length) if np.any(np.isfinite(length)) else 1.0)
+    ones = np.ones(1)
+    return np.concatenate(
+        [
+            np.concatenate([mj * ones, mj * lj * np.ones(3), mj * lj**2 * np.ones(6)])
+            for mj, lj in zip(m, length)
+        ]
+    )
+
+
+class SlotineLi(Controller):
+    """Slotine-Li adaptive tracking controller (see the module docstring for the law and defaults).
+
+    Args:
+        robot: Nominal robot: its bodies give a_hat(0), its model the regressor.
+        lam: Lambda > 0 [1/s], scalar or (nv,) (default 12, the paper's bandwidth).
+        kd: K_D > 0 [N m s/rad], scalar or (nv,); default lam diag(Mbar(q_home)).
+        gamma: gamma >= 0, scalar or (p,) (default 10); 0 freezes the estimates.
+        gamma_scaling: ``"inertial"`` (default): Gamma = diag(gamma a_scale^2) / max diag Mbar(q_home);
+            ``"none"``: Gamma = diag(gamma).
+        projection: None, ``"mass"`` (default) or ``"physical"``.
+        friction: Estimate viscous and Coulomb friction per joint (default True).
+
+    Raises:
+        ConfigurationError: A gain not positive or not finite, unknown projection.
+        ShapeError: A gain of the wrong shape.
+    """
+
+    name = "slotine-li"
+
+    def __init__(
+        self,
+        robot: Robot,
+        lam: Any = 12.0,
+        kd: Any = None,
+        gamma: Any = DEFAULT_GAMMA,
+        gamma_scaling: str = "inertial",
+        projection: str | None = "mass",
+        friction: bool = True,
+    ):
+        super().__init__(robot)
+        self.lam = as_joint_vector(lam, self.nv, "lam", nonnegative=False)
+        if np.any(self.lam <= 0):
+            raise ConfigurationError(f"lam must be > 0, got {self.lam.tolist()}")
+        diag = np.diag(robot.mass_matrix(robot.q_home)).copy()
+        self.kd = as_joint_vector(self.lam * diag if kd is None else kd, self.nv, "kd", nonnegative=False)
+        if np.any(self.kd <= 0):
+            raise ConfigurationError(f"kd must be > 0, got {self.kd.tolist()}")
+        if not isinstance(friction, bool):
+            raise ConfigurationError(f"friction must be True or False, got {friction!r}")
+        self.friction = friction
+        rigid = nominal_parameters(robot.model)
+        self.n_rigid = rigid.size
+        self.a_nominal = np.concatenate([rigid, np.zeros(2 * self.nv)]) if friction else rigid
+        p = self.a_nominal.size
+        arr = np.atleast_1d(np.asarray(gamma, dtype=float))
+        if arr.shape == (1,):
+            arr = np.full(p, arr[0])
+        if arr.shape != (p,):
+            raise ShapeError("gamma", f"() or ({p},)", arr.shape)
+        if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+            raise ConfigurationError(f"gamma must be finite and >= 0, got {arr.tolist()}")
+        if gamma_scaling not in GAMMA_SCALINGS:
+            raise ConfigurationError(
+                f'Unknown gamma scaling "{gamma_scaling}"; valid gamma scalings: {list(GAMMA_SCALINGS)}'
+            )
+        self.gamma = arr
+        self.gamma_scaling = gamma_scaling
+        if gamma_scaling == "inertial":
+            scale = parameter_scales(robot.model) ** 2 / float(diag.max())
+            if friction:
+                scale = np.concatenate([scale, self.lam**2 * diag, self.lam**2 * diag])
+            self.gamma_diag = arr * scale
+        else:
+            self.gamma_diag = arr.copy()
+        if projection not in PROJECTIONS:
+            raise ConfigurationError(
+                f'Unknown projection "{projection}"; valid projections: {list(PROJECTIONS)}'
+            )
+        self.projection = projection
+        self.reset()
+
+    def reset(self) -> None:
+        """Estimates back to the nominal parameters."""
+        self.a_hat = self.a_nominal[None, :].copy()  # (B, p), B = 1
+        self._t_prev: float | None = None
+        self._pending: np.ndarray | None = None
+        self._last_s = np.zeros(self.nv)
+
+    def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: RefSample) -> np.ndarray:
+        """Torque at sample t (a batch of one); first advance a_hat by the previous sample's rate."""
+        dt = 0.0 if self._t_prev is None else t - self._t_prev
+        self._t_prev = t
+        if dt > 0 and self._pending is not None:
+            self.a_hat += dt * self._pending
+            project_parameters(self.a_hat, self.projection, self.n_rigid)
+        e, de = self.tracking_error(q, v, ref)
+        tau, s, rate = slotine_li_law(
+            self.robot.model, self.robot.data, q[None], v[None], e[None], de[None],
+            ref.dqm[None], ref.ddqm[None], self.a_hat, self.lam, self.kd, self.gamma_diag, self.friction,
+        )  # fmt: skip
+        self._pending = rate
+        self._last_s = s[0]
+        return tau[0]
+
+    # -------------------------------------------------------------- logging
+    def log_shapes(self) -> dict[str, tuple[int, ...]]:
+        """S = e' + Lambda e, each body's mass estimate, relative parameter error to nominal."""
+        return {"S": (self.nv,), "mass_hat": (self.n_rigid // 10,), "param_drift": ()}
+
+    def write_log(self, k: int, logs: dict[str, np.ndarray]) -> None:
+        """Write this sample's signals."""
+        logs["S"][k] = self._last_s
+        logs["mass_hat"][k] = self.a_hat[0, : self.n_rigid : 10]
+        rigid = self.a_nominal[: self.n_rigid]
+        logs["param_drift"][k] = np.linalg.norm(self.a_hat[0, : self.n_rigid] - rigid) / np.linalg.norm(rigid)
+
+    def config(self) -> dict[str, Any]:
+        """Name, gains, projection, the law's conventions."""
+        return {
+            "name": self.name,
+            "lam": self.lam.tolist(),
+            "kd": self.kd.tolist(),
+            "gamma": self.gamma.tolist() if np.ptp(self.gamma) else float(self.gamma[0]),
+            "gamma_scaling": self.gamma_scaling,
+            "projection": self.projection,
+            "friction": self.friction,
+            "parameters": "per body Inertia.toDynamicParameters(), a_hat(0) = nominal",
+            "regressor": "Y_P(q,0,qr'') + [Y_P(q,q'+qr',0) - Y_P(q,q'-qr',0)]/4 (Christoffel C)",
+            "update": "explicit Euler at the controller period, after the sample's torque",
+        }

@@ -1,0 +1,251 @@
+"""The field's baselines: Slotine-Li adaptive control and classical sliding mode (issue 15)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from smnn_pin.controllers import REGISTRY, SlidingMode, SlotineLi, make_controller
+from smnn_pin.controllers.slotine_li import (
+    nominal_parameters,
+    parameter_scales,
+    project_parameters,
+    slotine_li_regressor,
+)
+from smnn_pin.exceptions import ConfigurationError, ShapeError
+from smnn_pin.references import RefSample
+from smnn_pin.scenario import Scenario, run
+
+
+def _state(robot, rng):
+    q = pin.randomConfiguration(robot.model)
+    v = rng.uniform(-2, 2, robot.nv)
+    ref = RefSample(*(rng.uniform(-1, 1, robot.nv) for _ in range(4)))
+    return q, v, ref
+
+
+def _rms_after(result, t0=2.0):
+    return float(np.sqrt(np.mean(result.e[result.t >= t0] ** 2)))
+
+
+def test_registered():
+    assert REGISTRY["slotine-li"] is SlotineLi
+    assert REGISTRY["smc"] is SlidingMode
+
+
+# --------------------------------------------------------------------------- Slotine-Li
+@pytest.mark.parametrize("name", ["two_link", "ur5"])
+def test_slotine_li_regressor_is_rnea_with_christoffel_coriolis(name, request, rng):
+    """Y_SL(q, v, v, a) a_nom = RNEA(q, v, a); Y_SL(q, v, vr, ar) a_nom = M ar + C(q, v) vr + G."""
+    robot = request.getfixturevalue(name)
+    model, data = robot.model, robot.model.createData()
+    a_nom = nominal_parameters(model)
+    assert a_nom.shape == (10 * robot.nv,)
+    for _ in range(10):
+        q = pin.randomConfiguration(model)
+        v, vr, ar = rng.uniform(-2, 2, (3, robot.nv))
+        rnea = pin.rnea(model, data, q, v, ar)
+        got = slotine_li_regressor(model, data, q, v, v, ar) @ a_nom
+        np.testing.assert_allclose(got, rnea, rtol=0, atol=1e-10 * np.abs(rnea).max())
+        coriolis = pin.computeCoriolisMatrix(model, data, q, v).copy()
+        want = pin.crba(model, data, q) @ ar + coriolis @ vr + pin.computeGeneralizedGravity(model, data, q)
+        got = slotine_li_regressor(model, data, q, v, vr, ar) @ a_nom
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-10 * np.abs(want).max())
+
+
+@pytest.mark.parametrize("name", ["two_link", "ur5"])
+@pytest.mark.parametrize("friction", [False, True])
+def test_slotine_li_torque_with_nominal_estimates_is_the_nominal_model(name, friction, request, rng):
+    """With a_hat nominal (friction estimates 0): tau = M(q) qr'' + C(q, q') qr' + G(q) + K_D s."""
+    robot = request.getfixturevalue(name)
+    ctrl = SlotineLi(robot, lam=[7.0] * robot.nv, friction=friction)
+    data = robot.model.createData()
+    for _ in range(10):
+        q, v, ref = _state(robot, rng)
+        ctrl.reset()
+        tau = ctrl.compute(0.0, q, v, ref)
+        e, de = ref.qm - q, ref.dqm - v
+        s, vr, ar = de + 7.0 * e, ref.dqm + 7.0 * e, ref.ddqm + 7.0 * de
+        rnea = pin.rnea(robot.model, data, q, v, np.zeros(robot.nv))
+        coriolis = pin.computeCoriolisMatrix(robot.model, data, q, v).copy()
+        want = pin.crba(robot.model, data, q) @ ar + coriolis @ vr + (rnea - coriolis @ v)
+        np.testing.assert_allclose(tau - ctrl.kd * s, want, rtol=0, atol=1e-10 * np.abs(want).max())
+
+
+def test_slotine_li_adaptation_sign_and_euler_step(two_link, rng):
+    """a_hat(t1) = a_hat(t0) + Ts Gamma Y^T s, and the step lowers the Lyapunov cost of a wrong estimate."""
+    ctrl = SlotineLi(two_link, projection=None)
+    q, v, ref = _state(two_link, rng)
+    ctrl.compute(0.0, q, v, ref)
+    e, de = ref.qm - q, ref.dqm - v
+    lam = ctrl.lam
+    y = slotine_li_regressor(
+        two_link.model, two_link.model.createData(), q, v, ref.dqm + lam * e, ref.ddqm + lam * de
+    )
+    y = np.hstack([y, np.diag(v), np.diag(np.sign(v))])
+    ctrl.compute(1e-3, q, v, ref)
+    step = ctrl.a_hat[0] - ctrl.a_nominal
+    np.testing.assert_allclose(step, 1e-3 * ctrl.gamma_diag * (y.T @ (de + lam * e)), rtol=1e-12, atol=1e-15)
+
+
+def test_slotine_li_does_not_drift_with_exact_parameters():
+    """Paper's arm, exact model, no payload, no disturbance, Case 1, 10 s of sinusoid: estimates stay put."""
+    result = run(
+        Scenario(controller="slotine-li", case=1, payload_time=None, disturbance_time=None, horizon=10.0)
+    )
+    assert not result.diverged
+    drift = result.logs["param_drift"]  # ||a_hat - a_nom|| / ||a_nom|| over the bodies' parameters
+    # measured: 0.6 % at 0.06 s (the reference model's start, largest jerk), 0.18 % at 1 s, 0.03 % at 10 s
+    assert np.max(drift) < 1e-2, np.max(drift)
+    assert np.max(drift[result.t >= 1.0]) < 3e-3, np.max(drift[result.t >= 1.0])
+    assert np.max(drift[result.t >= 5.0]) < 1e-3, np.max(drift[result.t >= 5.0])  # no growth
+    np.testing.assert_allclose(result.logs["mass_hat"][-1], [0.8, 2.3], rtol=5e-3)
+    assert np.max(np.abs(result.e)) < 1e-3
+
+
+@pytest.fixture(scope="module")
+def case2():
+    """Paper's arm, Case 2, sinusoid, 10 s: CT, Slotine-Li and SMC."""
+    return {name: run(Scenario(controller=name, case=2)) for name in ("ct", "slotine-li", "smc")}
+
+
+def test_slotine_li_beats_computed_torque_five_times_in_case_2(case2):
+    ct, sl = _rms_after(case2["ct"]), _rms_after(case2["slotine-li"])
+    assert not case2["slotine-li"].diverged
+    assert sl * 5 <= ct, (sl, ct)
+    # the payload estimate moves toward the 1 kg added at 2 s (m2: 2.3 -> 3.3 kg)
+    m2 = case2["slotine-li"].logs["mass_hat"][:, 1]
+    assert m2[-1] > 2.3 + 0.3
+
+
+def test_slotine_li_friction_option_off_is_the_rigid_law(two_link):
+    ctrl = SlotineLi(two_link, friction=False)
+    assert ctrl.a_nominal.shape == (20,)
+    assert ctrl.config()["friction"] is False
+    assert SlotineLi(two_link).a_nominal.shape == (24,)
+
+
+def test_projection_mass_and_physical(two_link):
+    a = np.tile(nominal_parameters(two_link.model), (2, 1))
+    a = np.hstack([a, np.zeros((2, 4))])
+    a[0, 0] = -0.5  # body 1's mass
+    a[1, 10 + 4 : 10 + 10] = [-1.0, 0.0, 0.2, 0.0, 0.0, 0.3]  # body 2's inertia not positive
+    a[:, -1] = -2.0  # a Coulomb coefficient (never projected)
+    keep = a.copy()
+    project_parameters(a, None, 20)
+    np.testing.assert_array_equal(a, keep)
+    mass = project_parameters(a.copy(), "mass", 20)
+    assert mass[0, 0] == 0.0 and mass[0, 10] == keep[0, 10]
+    np.testing.assert_array_equal(mass[1, 14:20], keep[1, 14:20])  # inertias untouched by "mass"
+    assert np.all(mass[:, -1] == -2.0)
+    phys = project_parameters(a.copy(), "physical", 20)
+    for row in phys:
+        for i in range(2):
+            p = row[10 * i : 10 * i + 10]
+            inertia = pin.Inertia.FromDynamicParameters(p)
+            assert inertia.mass > 0
+            j = np.zeros((4, 4))
+            i_o = np.array([[p[4], p[5], p[7]], [p[5], p[6], p[8]], [p[7], p[8], p[9]]])
+            j[:3, :3] = 0.5 * np.trace(i_o) * np.eye(3) - i_o
+            j[:3, 3] = j[3, :3] = p[1:4]
+            j[3, 3] = p[0]
+            assert np.linalg.eigvalsh(j).min() >= 1e-6 * (1 - 1e-9)
+    # the arm's point masses sit on the boundary (J of rank 1): moved by about delta only
+    np.testing.assert_allclose(phys[1, :10], keep[1, :10], rtol=0, atol=1e-5)
+    assert np.abs(phys[1, 10:20] - keep[1, 10:20]).max() > 0.1  # the inconsistent one really moved
+    # friction estimates are never projected
+    np.testing.assert_array_equal(phys[:, 20:], keep[:, 20:])
+
+
+def test_parameter_scales_of_the_paper_arm(two_link):
+    """Point masses at 1 m from each joint: L = 1 m, so the scales are m, m, m, m, m x 6 per body."""
+    scales = parameter_scales(two_link.model)
+    np.testing.assert_allclose(scales[:10], 0.8, rtol=1e-6)
+    np.testing.assert_allclose(scales[10:], 2.3, rtol=1e-6)
+
+
+def test_slotine_li_bad_options(two_link):
+    with pytest.raises(ConfigurationError, match="projection"):
+        make_controller("slotine-li", two_link, projection="convex")
+    with pytest.raises(ConfigurationError, match="gamma scaling"):
+        make_controller("slotine-li", two_link, gamma_scaling="unit")
+    with pytest.raises(ConfigurationError, match="gamma"):
+        make_controller("slotine-li", two_link, gamma=-1.0)
+    with pytest.raises(ShapeError):
+        make_controller("slotine-li", two_link, gamma=[1.0, 2.0])
+    with pytest.raises(ConfigurationError, match="lam"):
+        make_controller("slotine-li", two_link, lam=0.0)
+    with pytest.raises(ConfigurationError, match="kd"):
+        make_controller("slotine-li", two_link, kd=[1.0, -1.0])
+    with pytest.raises(ConfigurationError, match="friction"):
+        make_controller("slotine-li", two_link, friction="yes")
+
+
+# --------------------------------------------------------------------------- sliding mode
+def _paper_model(q, v, m2=2.3):
+    """SPEC Eq. 29-30 by hand: M, Vm q' + G of the paper's arm."""
+    l1 = l2 = 1.0
+    m1, g = 0.8, 9.8
+    c2, s2 = np.cos(q[1]), np.sin(q[1])
+    m11 = l2**2 * m2 + l1**2 * (m1 + m2) + 2 * l1 * l2 * m2 * c2
+    m12 = l2**2 * m2 + l1 * l2 * m2 * c2
+    mass = np.array([[m11, m12], [m12, l2**2 * m2]])
+    vm = np.array([-2 * l1 * l2 * m2 * s2 * (v[0] * v[1] + 0.5 * v[1] ** 2), m2 * l1 * l2 * s2 * v[0] ** 2])
+    grav = np.array(
+        [
+            (m1 + m2) * l1 * g * np.cos(q[0]) + m2 * l2 * g * np.cos(q[0] + q[1]),
+            m2 * l2 * g * np.cos(q[0] + q[1]),
+        ]
+    )
+    return mass, vm + grav
+
+
+def test_smc_torque_and_surface_by_hand(two_link):
+    """Two samples: S = e' + 24 e + 144 int e with int e Euler at Ts; tau = CT + K sat(S / phi)."""
+    ctrl = SlidingMode(two_link, k=[30.0, 8.0], phi=[0.5, 0.2])
+    q0, v0 = np.array([0.3, -0.4]), np.array([0.5, 1.0])
+    ref0 = RefSample(np.zeros(2), np.array([0.31, -0.35]), np.array([0.2, 1.2]), np.array([1.0, -2.0]))
+    q1, v1 = np.array([0.31, -0.39]), np.array([0.4, 1.1])
+    ref1 = RefSample(np.zeros(2), np.array([0.32, -0.36]), np.array([0.1, 1.0]), np.array([0.5, -1.0]))
+    tau0 = ctrl.compute(0.0, q0, v0, ref0)
+    tau1 = ctrl.compute(1e-3, q1, v1, ref1)
+    # sample 0: e = (0.01, 0.05), e' = (-0.3, 0.2), int e = 0
+    e0, de0 = np.array([0.01, 0.05]), np.array([-0.3, 0.2])
+    s0 = de0 + 24 * e0
+    np.testing.assert_allclose(s0, [-0.06, 1.4])
+    mass, nle = _paper_model(q0, v0)
+    u0 = ref0.ddqm + 24 * de0 + 144 * e0
+    sat0 = np.array([-0.06 / 0.5, 1.0])  # joint 2 outside its layer: the relay's full 8 N m
+    np.testing.assert_allclose(tau0, mass @ u0 + nle + np.array([30.0, 8.0]) * sat0, rtol=1e-12)
+    # sample 1: e = (0.01, 0.03), e' = (-0.3, -0.1), int e = 1e-3 * e0
+    e1, de1 = np.array([0.01, 0.03]), np.array([-0.3, -0.1])
+    s1 = de1 + 24 * e1 + 144 * 1e-3 * e0
+    np.testing.assert_allclose(ctrl._last_s, s1, rtol=1e-12)
+    np.testing.assert_allclose(s1, [-0.05856, 0.6272], rtol=1e-12)
+    mass, nle = _paper_model(q1, v1)
+    u1 = ref1.ddqm + 24 * de1 + 144 * e1
+    sat1 = np.array([-0.05856 / 0.5, 1.0])
+    np.testing.assert_allclose(tau1, mass @ u1 + nle + np.array([30.0, 8.0]) * sat1, rtol=1e-12)
+
+
+def test_smc_default_gains_and_errors(two_link):
+    ctrl = SlidingMode(two_link)
+    diag = np.diag(two_link.mass_matrix(two_link.q_home))
+    np.testing.assert_allclose(ctrl.k, 20.0 * diag)
+    np.testing.assert_allclose(ctrl.phi, 0.5)
+    assert ctrl.config()["kappa"] == 20.0
+    with pytest.raises(ConfigurationError, match="not both"):
+        make_controller("smc", two_link, k=10.0, kappa=5.0)
+    with pytest.raises(ConfigurationError, match="phi"):
+        make_controller("smc", two_link, phi=0.0)
+    with pytest.raises(ConfigurationError, match="k must"):
+        make_controller("smc", two_link, k=[1.0, 0.0])
+    with pytest.raises(ShapeError):
+        make_controller("smc", two_link, lam=[1.0, 2.0, 3.0])
+
+
+def test_smc_beats_computed_torque_in_case_2(case2):
+    """The robust term takes up payload and friction: well below CT's error after 2 s."""
+    assert _rms_after(case2["smc"]) * 5 <= _rms_after(case2["ct"])
+    assert np.abs(case2["smc"].tau).max() < 1.2 * np.abs(case2["ct"].tau).max()
