@@ -27,6 +27,22 @@
   does not integrate e into S nor advance the adaptation laws (W, V, m, s, eps)
   over the following period. The factor is logged as ``scale``.
 
+* **Saturation fallback** (``fallback_s`` [rad/s], needs ``torque_limit``): a
+  supervisor between the SMNN and the nominal computed-torque law (Eq. 34, same lam,
+  clipped per joint at the limit). The fallback takes over when the SMNN's sliding
+  mode is lost under saturation (its torque scaled and max_j |S_j| > ``fallback_s``),
+  or when the demand exceeds the limit (the fallback's own torque does) while
+  max_j |S_j| > ``fallback_s`` / 4. While it drives, the integral of e, the network
+  and eps are frozen. It hands back once its torque is within the limit and either
+  max_j |S_j| < ``fallback_s`` / 4 or its torque has stayed within the limit for
+  ``FALLBACK_HOLD`` = 0.5 s. Why (measurements in docs/against-the-field.md): under
+  a limit the arm cannot meet, the relay switches on S = e' + 2 lam e + lam^2 int e,
+  i.e. along e' = -2 lam e, too steep for the deceleration the limit leaves, so it
+  brakes too late and each swing overshoots more; freezing (anti-windup) alone does
+  not help, nothing then adapts and the torque stays scaled. Computed torque's
+  switching line e' = -lam e / 2 is gentler. Logged as ``fallback`` (1 on the samples
+  the fallback drove). Default None: no fallback.
+
 * **Velocity low-pass in the controller** (``velocity_cutoff`` [Hz]): the
   measured velocity goes through :class:`~smnn_pin.sensors.LowPass` before S
   is formed (default None: no filter).
@@ -48,14 +64,18 @@ from ..plant import as_joint_vector
 from ..references import RefSample
 from ..robot import Robot
 from ..sensors import LowPass
+from .computed_torque import ComputedTorque
 from .smnn import SMNN
 
 BOUNDARIES = ("sign", "fixed", "adaptive")
+#: Once the fallback's torque has stayed within the limit this long [s], the SMNN gets the arm back.
+FALLBACK_HOLD = 0.5
 EPS_LAWS = ("paper", "deadzone")
 
 #: Named option sets. ``practical``: boundary layer of width eps / g with g = 200 1/s,
 #: dead-zone eps law projected onto [0, 300] from eps(0) = 100, whole-vector torque
-#: scaling at 250 N m with anti-windup, velocity through a 20 Hz low-pass.
+#: scaling at 250 N m with anti-windup, velocity through a 20 Hz low-pass, and the
+#: computed-torque fallback under saturation (``fallback_s`` = 1 rad/s).
 PRESETS: dict[str, dict[str, Any]] = {
     "practical": {
         "boundary": "adaptive",
@@ -66,6 +86,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "torque_limit": 250.0,
         "anti_windup": True,
         "velocity_cutoff": 20.0,
+        "fallback_s": 1.0,
     },
 }
 
@@ -93,6 +114,8 @@ class PracticalSMNN(SMNN):
             scalar / (nv,) limit > 0 in [N m] for whole-vector scaling.
         anti_windup: Freeze the integral of e and the adaptation laws after a scaled sample.
         velocity_cutoff: Cutoff > 0 [Hz] of a low-pass on the measured velocity, or None.
+        fallback_s: max |S| > 0 [rad/s] above which a scaled sample hands over to the
+            computed-torque fallback (needs ``torque_limit``), or None.
         **smnn_options: The options of :class:`~smnn_pin.controllers.smnn.SMNN`
             (``lam``, ``eta``, ``hidden``, ``seed``, ``torque_map``, ``eps0``, ``s_min``).
 
@@ -117,6 +140,7 @@ class PracticalSMNN(SMNN):
         torque_limit: Any = None,
         anti_windup: bool = True,
         velocity_cutoff: float | None = None,
+        fallback_s: float | None = None,
         **smnn_options: Any,
     ):
         if boundary not in BOUNDARIES:
@@ -176,6 +200,10 @@ class PracticalSMNN(SMNN):
                     raise ConfigurationError(f"controller torque limit must be > 0, got {limit.tolist()}")
             self._limit = limit
         super().__init__(robot, **smnn_options)
+        self.fallback_s = None if fallback_s is None else _positive(fallback_s, "fallback_s", "rad/s")
+        if self.fallback_s is not None and self._limit is None:
+            raise ConfigurationError("fallback_s needs a torque_limit (the fallback is for saturation)")
+        self._fallback = None if self.fallback_s is None else ComputedTorque(robot, lam=self.lam)
         if self.eps_max is not None and self.eps0 >= self.eps_max:
             raise ConfigurationError(f"eps0 = {self.eps0} must be < eps_max = {self.eps_max}")
 
@@ -185,6 +213,8 @@ class PracticalSMNN(SMNN):
         self._scale = 1.0
         self._frozen = False
         self.frozen_samples = 0
+        self._in_fallback = False
+        self._since = 0.0
         if self._filter is not None:
             self._filter.reset()
 
@@ -240,9 +270,32 @@ class PracticalSMNN(SMNN):
         tau = self.robot.mass_matrix(q) @ u if self.torque_map == "nominal" else u
         tau, self._scale = self.scale_torque(tau)
         self._frozen = self.anti_windup and self._scale < 1.0
+        if self._fallback is not None:
+            tau = self.saturation_fallback(t, q, v, ref, s_vec, tau)
         self._pending = (e, s_vec, ev)
         self._last_y, self._last_s = ev.y, s_vec
         return tau
+
+    def saturation_fallback(
+        self, t: float, q: np.ndarray, v: np.ndarray, ref: RefSample, s_vec: np.ndarray, tau: np.ndarray
+    ) -> np.ndarray:
+        """The torque after the fallback's switch (module docstring); freezes the laws while it drives."""
+        assert self._fallback is not None and self._limit is not None and self.fallback_s is not None
+        s_max = float(np.max(np.abs(s_vec)))
+        tau_ct = self._fallback.compute(t, q, v, ref)
+        ct_saturated = bool(np.any(np.abs(tau_ct) > self._limit))
+        if ct_saturated:
+            self._since = t  # last sample the demand exceeded the limit
+        if not self._in_fallback:
+            lost = self._scale < 1.0 and s_max > self.fallback_s
+            if not (lost or ct_saturated and s_max > 0.25 * self.fallback_s):
+                return tau  # the SMNN drives and keeps driving
+            self._in_fallback = True
+        elif not ct_saturated and (s_max < 0.25 * self.fallback_s or t - self._since >= FALLBACK_HOLD):
+            self._in_fallback = False  # hand back
+            return tau
+        self._frozen = True
+        return np.clip(tau_ct, -self._limit, self._limit)
 
     def _advance(self, dt: float) -> None:
         """As :meth:`SMNN._advance`, then eps projected onto [0, eps_max]."""
@@ -255,13 +308,14 @@ class PracticalSMNN(SMNN):
     # -------------------------------------------------------------- logging
     def log_shapes(self) -> dict[str, tuple[int, ...]]:
         """SMNN's signals plus the torque scale factor and the layer width."""
-        return {**super().log_shapes(), "scale": (), "phi": ()}
+        return {**super().log_shapes(), "scale": (), "phi": (), "fallback": ()}
 
     def write_log(self, k: int, logs: dict[str, np.ndarray]) -> None:
         """Write this sample's signals."""
         super().write_log(k, logs)
         logs["scale"][k] = self._scale
         logs["phi"][k] = self.layer_width()
+        logs["fallback"][k] = float(self._in_fallback)
 
     def config(self) -> dict[str, Any]:
         """SMNN's configuration plus every practical option."""
@@ -277,6 +331,7 @@ class PracticalSMNN(SMNN):
             torque_scaling="whole vector" if self._limit is not None else None,
             anti_windup=self.anti_windup,
             velocity_cutoff=self.velocity_cutoff,
+            fallback_s=self.fallback_s,
         )
         return cfg
 
