@@ -60,7 +60,12 @@ def test_the_studies_are_the_papers():
         "fig11_smnn_triangle_case2",
         "ct_triangle_case1",
         "ct_triangle_case2",
+        "slotine_li_sinusoid_case1",
+        "slotine_li_sinusoid_case2",
+        "smc_sinusoid_case1",
+        "smc_sinusoid_case2",
     ]
+    assert all(s.figure is None for s in studies[8:])
     assert [s.figure for s in studies[:8]] == [f"Fig. {i}" for i in range(4, 12)]
     for s in studies:
         assert s.seeds == ((0, 1, 2, 3, 4) if s.controller == "nn" else (0,))
@@ -85,7 +90,7 @@ def test_every_file_is_written(demo):
             assert (out / rec["path"] / "trajectory.npz").is_file()
             assert (out / rec["path"] / "metrics.json").is_file()
     assert (out / "results.md").is_file()
-    assert len(report["studies"]) == 10 and sum(len(s["runs"]) for s in report["studies"]) == 8 + 2 * SEEDS
+    assert len(report["studies"]) == 14 and sum(len(s["runs"]) for s in report["studies"]) == 12 + 2 * SEEDS
 
 
 @pytest.mark.parametrize("kind", ["figure_png", "diagnostics_png"])

@@ -80,4 +80,9 @@ def paper_studies(n_seeds: int = 5, seed: int = 0) -> list[Study]:
         Study("fig11_smnn_triangle_case2", "smnn", "triangle", 2, one, "Fig. 11"),
         Study("ct_triangle_case1", "ct", "triangle", 1, one),
         Study("ct_triangle_case2", "ct", "triangle", 2, one),
+        # the field's baselines (issue 15): extra rows, no paper figure
+        Study("slotine_li_sinusoid_case1", "slotine-li", "sinusoid", 1, one),
+        Study("slotine_li_sinusoid_case2", "slotine-li", "sinusoid", 2, one),
+        Study("smc_sinusoid_case1", "smc", "sinusoid", 1, one),
+        Study("smc_sinusoid_case2", "smc", "sinusoid", 2, one),
     ]

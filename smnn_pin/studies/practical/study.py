@@ -59,12 +59,14 @@ TABLE_CONDITIONS = ("exact", "ts5", "encoder_fd_noise", "all")
 #: Controller label -> (registry name, options, plant torque limit).
 CONTROLLERS: dict[str, tuple[str, dict[str, Any], float | None]] = {
     "CT": ("ct", {}, TORQUE_LIMIT),
+    "SMC": ("smc", {}, TORQUE_LIMIT),
+    "Slotine-Li": ("slotine-li", {}, TORQUE_LIMIT),
     "literal SMNN": ("smnn", {}, TORQUE_LIMIT),
     "literal SMNN, no limit": ("smnn", {}, None),
     "practical SMNN": ("smnn:practical", {}, TORQUE_LIMIT),
 }
 #: Controllers of the README's table, in order.
-TABLE_CONTROLLERS = ("CT", "literal SMNN", "literal SMNN, no limit", "practical SMNN")
+TABLE_CONTROLLERS = ("CT", "SMC", "Slotine-Li", "literal SMNN", "literal SMNN, no limit", "practical SMNN")
 
 
 @dataclass(frozen=True)

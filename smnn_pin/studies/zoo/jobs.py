@@ -19,6 +19,7 @@ from .rows import table_row
 from .spec import (
     CONTROLLERS,
     FINE_SUBSTEP,
+    PRESET_URDF_LIMIT,
     ZOO,
     ZOO_TS,
     ZooController,
@@ -84,6 +85,8 @@ def job_scenario(job: ZooJob, substep: float) -> Scenario:
     options: dict[str, Any] = {}
     if job.controller.gains == "rule":
         options = rule_options(_nominal(job.robot.name, job.robot.locked_joints))
+    elif job.controller.gains == PRESET_URDF_LIMIT:
+        options = {"torque_limit": "urdf"}  # the practical preset at the robot's own effort limits
     return Scenario(
         robot=job.robot.name,
         controller=job.controller.controller,

@@ -64,13 +64,20 @@ class ZooController:
     gains: str
 
 
-#: Computed torque; the SMNN and the NN alone with the paper's gains; both with the rule.
+#: Gains label of the practical SMNN's column: the preset with the URDF's effort limits.
+PRESET_URDF_LIMIT = "preset, URDF limits"
+
+#: Computed torque, the field's baselines (sliding mode, Slotine-Li, their defaults); the SMNN
+#: and the NN alone with the paper's gains; both with the rule.
 CONTROLLERS: tuple[ZooController, ...] = (
     ZooController("ct", "ct", "lam = 12"),
+    ZooController("smc", "smc", "kappa = 20, phi = 0.5"),
+    ZooController("slotine-li", "slotine-li", "gamma = 10 (inertial)"),
     ZooController("smnn", "smnn", "paper"),
     ZooController("nn", "nn", "paper"),
     ZooController("smnn-rule", WEIGHTED_SMNN, "rule"),
     ZooController("nn-rule", WEIGHTED_NN, "rule"),
+    ZooController("practical", "smnn:practical", PRESET_URDF_LIMIT),
 )
 
 
