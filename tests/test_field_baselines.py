@@ -249,3 +249,28 @@ def test_smc_beats_computed_torque_in_case_2(case2):
     """The robust term takes up payload and friction: well below CT's error after 2 s."""
     assert _rms_after(case2["smc"]) * 5 <= _rms_after(case2["ct"])
     assert np.abs(case2["smc"].tau).max() < 1.2 * np.abs(case2["ct"].tau).max()
+
+
+# --------------------------------------------------------------------------- tutorial
+def test_tutorial_script_runs_and_ranks(tmp_path):
+    """experiments/tutorial_controllers.py in short form (2.5 s): a row per controller, documented order."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parent.parent / "experiments" / "tutorial_controllers.py"
+    proc = subprocess.run(
+        [sys.executable, str(script), "--horizon", "2.5"], capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr
+    rows = {
+        cells[0]: [float(x) for x in cells[1:]]
+        for line in proc.stdout.splitlines()
+        if line.startswith("| ") and not line.startswith("| controller")
+        for cells in [[c.strip() for c in line.strip("|").split("|")]]
+    }
+    assert list(rows) == ["ct", "smc", "slotine-li", "smnn", "smnn:practical"]
+    assert rows["slotine-li"][0] * 5 < rows["ct"][0]  # adaptive beats CT after the payload
+    assert rows["smnn"][3] > 100 * rows["smnn:practical"][3]  # the literal relay chatters
+    bad = subprocess.run([sys.executable, str(script), "--horizon", "1"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--horizon must be > 2 s" in bad.stderr
