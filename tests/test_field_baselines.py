@@ -96,7 +96,7 @@ def test_slotine_li_does_not_drift_with_exact_parameters():
     )
     assert not result.diverged
     drift = result.logs["param_drift"]  # ||a_hat - a_nom|| / ||a_nom|| over the bodies' parameters
-    # measured: 0.6 % at 0.06 s (the reference model's start, largest jerk), 0.18 % at 1 s, 0.03 % at 10 s
+    # measured: 0.6 % at 0.06 s (the reference model's start, largest jerk), 0.23 % at 1 s, 0.02 % at 10 s
     assert np.max(drift) < 1e-2, np.max(drift)
     assert np.max(drift[result.t >= 1.0]) < 3e-3, np.max(drift[result.t >= 1.0])
     assert np.max(drift[result.t >= 5.0]) < 1e-3, np.max(drift[result.t >= 5.0])  # no growth
@@ -131,14 +131,15 @@ def test_projection_mass_and_physical(two_link):
     a = np.hstack([a, np.zeros((2, 4))])
     a[0, 0] = -0.5  # body 1's mass
     a[1, 10 + 4 : 10 + 10] = [-1.0, 0.0, 0.2, 0.0, 0.0, 0.3]  # body 2's inertia not positive
-    a[:, -1] = -2.0  # a Coulomb coefficient (never projected)
+    a[:, -1] = -2.0  # a Coulomb coefficient (kept >= 0)
+    a[:, -3] = -1.0  # a viscous one (left free)
     keep = a.copy()
     project_parameters(a, None, 20)
     np.testing.assert_array_equal(a, keep)
     mass = project_parameters(a.copy(), "mass", 20)
     assert mass[0, 0] == 0.0 and mass[0, 10] == keep[0, 10]
     np.testing.assert_array_equal(mass[1, 14:20], keep[1, 14:20])  # inertias untouched by "mass"
-    assert np.all(mass[:, -1] == -2.0)
+    assert np.all(mass[:, -1] == 0.0) and np.all(mass[:, -3] == -1.0)
     phys = project_parameters(a.copy(), "physical", 20)
     for row in phys:
         for i in range(2):
@@ -154,8 +155,9 @@ def test_projection_mass_and_physical(two_link):
     # the arm's point masses sit on the boundary (J of rank 1): moved by about delta only
     np.testing.assert_allclose(phys[1, :10], keep[1, :10], rtol=0, atol=1e-5)
     assert np.abs(phys[1, 10:20] - keep[1, 10:20]).max() > 0.1  # the inconsistent one really moved
-    # friction estimates are never projected
-    np.testing.assert_array_equal(phys[:, 20:], keep[:, 20:])
+    # viscous estimates are never projected, Coulomb ones kept >= 0
+    np.testing.assert_array_equal(phys[:, 20:22], keep[:, 20:22])
+    assert np.all(phys[:, -1] == 0.0)
 
 
 def test_parameter_scales_of_the_paper_arm(two_link):

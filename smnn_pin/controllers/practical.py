@@ -32,10 +32,13 @@
   clipped per joint at the limit). The fallback takes over when the SMNN's sliding
   mode is lost under saturation (its torque scaled and max_j |S_j| > ``fallback_s``),
   or when the demand exceeds the limit (the fallback's own torque does) while
-  max_j |S_j| > ``fallback_s`` / 4. While it drives, the integral of e, the network
-  and eps are frozen. It hands back once its torque is within the limit and either
-  max_j |S_j| < ``fallback_s`` / 4 or its torque has stayed within the limit for
-  ``FALLBACK_HOLD`` = 0.5 s. Why (measurements in docs/against-the-field.md): under
+  max_j |S_j| > ``fallback_s`` / 4, once either has held for ``FALLBACK_ENTER`` =
+  0.3 s (shorter saturations, such as a triangle's corners, the SMNN rides out as
+  before; at 0.1 s the fallback took the corners and cost the triangle runs their
+  accuracy). While it drives, the integral of e, the network and eps are frozen. It
+  hands back once its torque is within the limit and either max_j |S_j| <
+  ``fallback_s`` / 4 or its torque has stayed within the limit for ``FALLBACK_HOLD``
+  = 0.5 s. Why (measurements in docs/against-the-field.md): under
   a limit the arm cannot meet, the relay switches on S = e' + 2 lam e + lam^2 int e,
   i.e. along e' = -2 lam e, too steep for the deceleration the limit leaves, so it
   brakes too late and each swing overshoots more; freezing (anti-windup) alone does
@@ -70,6 +73,8 @@ from .smnn import SMNN
 BOUNDARIES = ("sign", "fixed", "adaptive")
 #: Once the fallback's torque has stayed within the limit this long [s], the SMNN gets the arm back.
 FALLBACK_HOLD = 0.5
+#: The fallback takes over only once its condition has held this long [s] (a triangle's corner is shorter).
+FALLBACK_ENTER = 0.3
 EPS_LAWS = ("paper", "deadzone")
 
 #: Named option sets. ``practical``: boundary layer of width eps / g with g = 200 1/s,
@@ -215,6 +220,7 @@ class PracticalSMNN(SMNN):
         self.frozen_samples = 0
         self._in_fallback = False
         self._since = 0.0
+        self._held = 0.0
         if self._filter is not None:
             self._filter.reset()
 
@@ -289,7 +295,10 @@ class PracticalSMNN(SMNN):
         if not self._in_fallback:
             lost = self._scale < 1.0 and s_max > self.fallback_s
             if not (lost or ct_saturated and s_max > 0.25 * self.fallback_s):
+                self._held = t  # last sample the SMNN held its sliding mode
                 return tau  # the SMNN drives and keeps driving
+            if t - self._held < FALLBACK_ENTER:
+                return tau  # a transient (a corner of the triangle): the SMNN rides it out
             self._in_fallback = True
         elif not ct_saturated and (s_max < 0.25 * self.fallback_s or t - self._since >= FALLBACK_HOLD):
             self._in_fallback = False  # hand back

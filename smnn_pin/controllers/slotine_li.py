@@ -67,11 +67,13 @@ Projection (``projection``), after each Euler step:
   inequalities (Wensing, Kim, Slotine 2017);
 * ``None``: the plain gradient law.
 
-The friction estimates are never projected: the sampled loop's half-period lag acts
-as a small negative damping, which the viscous estimate takes up by going slightly
-negative; clamping it at 0 pushed that lag into the inertial estimates instead (on
-the paper's arm with exact parameters, a drift of 1 % over 10 s, still growing,
-against 0.03 % unclamped).
+Both projections keep the Coulomb estimates >= 0 and leave the viscous ones free. The
+sampled loop's half-period lag acts as a small negative damping, which the viscous
+estimate takes up by going slightly negative; clamping it at 0 pushed that lag into
+the inertial estimates instead (on the paper's arm with exact parameters, a drift of
+1 % over 10 s, still growing, against 0.02 % free). A negative Coulomb estimate, on
+the other hand, is a destabilising relay: unclamped, it diverged on kinova and xarm7
+in the zoo's Case 1.
 
 Sampled-data treatment as the SMNN: the torque at t_k uses a_hat(t_k); then
 a_hat(t_k+1) = P(a_hat(t_k) + Ts Gamma Y_k^T s_k) (explicit Euler at Ts, applied
@@ -170,11 +172,15 @@ def project_parameters(
 ) -> np.ndarray:
     """Project estimates (B, p) in place (see the module docstring); the first ``n_rigid`` are the bodies'.
 
-    ``mass``: masses >= 0; ``physical``: pseudo-inertias >= delta 1; None changes nothing.
-    Friction estimates (after the bodies') are never projected.
+    ``mass``: masses >= 0; ``physical``: pseudo-inertias >= delta 1; both also keep the
+    Coulomb estimates (the last half of the friction ones, after the bodies') >= 0, and
+    leave the viscous ones free. None changes nothing.
     """
     if projection is None:
         return a_hat
+    n_coulomb = (a_hat.shape[1] - n_rigid) // 2
+    if n_coulomb:
+        np.maximum(a_hat[:, -n_coulomb:], 0.0, out=a_hat[:, -n_coulomb:])
     bodies = a_hat[:, :n_rigid].reshape(a_hat.shape[0], -1, 10)
     if projection == "mass":
         a_hat[:, :n_rigid:10] = np.maximum(bodies[..., 0], 0.0)
