@@ -103,7 +103,8 @@ def test_figures_are_real_images(demo, kind):
         if kind == "figure_png":
             assert height == 800, st[kind]  # 2 joint rows of 3.6 in + 0.8 in at 100 dpi
         else:
-            panels = 2 if st["controller"] == "ct" else 5  # torque x2 (+ S, eps, norms)
+            # torque x2 (+ S for the field's baselines; + S, eps, norms for the SMNN and NN)
+            panels = {"ct": 2, "slotine-li": 3, "smc": 3}.get(st["controller"], 5)
             assert height == round(100 * (2.2 * panels + 0.9)), st[kind]
         assert 0.05 < non_white_fraction(img) < 0.9, st[kind]
         assert img[..., :3].std() > 0.05, st[kind]
