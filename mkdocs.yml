@@ -79,16 +79,14 @@ nav:
   - Tutorials:
       - Your own URDF: tutorials/own-urdf.md
       - Your own motion: tutorials/own-motion.md
+      - Choosing a controller: tutorials/choosing-a-controller.md
       - A sweep, locally and on Dask: tutorials/sweeps.md
-      # integrator: after merging i14, i15, i13, add here, in this order:
-      #   - Choosing a controller: tutorials/choosing-a-controller.md   (i15)
   - The paper: paper.md
   - Studies:
       - Robot zoo: studies/zoo.md
       - Practical SMNN: studies/practical.md
       - Sweeps: studies/sweeps.md
-      # integrator: after merging i15, add here:
-      #   - Against the field: against-the-field.md                 (i15)
+      - Against the field: against-the-field.md
   - API reference:
       - Overview: api/index.md
       - Scenario and run: api/scenario.md

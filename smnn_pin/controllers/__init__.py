@@ -13,6 +13,8 @@ from .computed_torque import ComputedTorque
 from .pd_gravity import PDGravity
 from .practical import PRESETS, PracticalPreset, PracticalSMNN
 from .rbf import RBFNetwork
+from .slotine_li import SlotineLi
+from .smc import SlidingMode
 from .smnn import SMNN, NNOnly
 
 #: Name -> factory(robot, **options). Other modules register theirs here.
@@ -23,6 +25,8 @@ REGISTRY: dict[str, Callable[..., Controller]] = {
     "nn": NNOnly,
     "smnn:custom": PracticalSMNN,  # every practical option, all off by default
     "smnn:practical": PracticalPreset,  # the ``practical`` preset (README "Practical SMNN")
+    "slotine-li": SlotineLi,  # Slotine & Li 1987 adaptive, Pinocchio regressor
+    "smc": SlidingMode,  # classical sliding mode on the nominal model, boundary layer
 }
 
 
@@ -82,5 +86,7 @@ __all__ = [
     "PracticalPreset",
     "PracticalSMNN",
     "RBFNetwork",
+    "SlidingMode",
+    "SlotineLi",
     "make_controller",
 ]

@@ -7,10 +7,28 @@ from typing import Any
 import numpy as np
 
 from ..checks import positive_joint_vector
-from ..dynamics import matvec
+from ..dynamics import BatchModel, matvec
 from ..references import RefSample
 from ..robot import Robot
 from .base import Controller
+
+
+def computed_torque(
+    dynamics: BatchModel,
+    q: np.ndarray,
+    v: np.ndarray,
+    e: np.ndarray,
+    de: np.ndarray,
+    ddqm: np.ndarray,
+    kd: np.ndarray,
+    kp: np.ndarray,
+) -> np.ndarray:
+    """Eq. 34 over the member axis: Mbar(q) (q_m'' + kd e' + kp e) + Vbar(q, q') q' + Gbar(q), (B, nv).
+
+    The one implementation of the law: :class:`ComputedTorque` and the practical SMNN's
+    saturation fallback both call it (kd = 2 lam, kp = lam^2).
+    """
+    return matvec(dynamics.mass_matrix(q), ddqm + kd * de + kp * e) + dynamics.nle(q, v)
 
 
 class ComputedTorque(Controller):
@@ -39,8 +57,7 @@ class ComputedTorque(Controller):
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: RefSample) -> np.ndarray:
         """Torques of Eq. 34, (B, nv)."""
         e, de = self.tracking_error(q, v, ref)
-        m = self.dynamics.mass_matrix(q)
-        return matvec(m, ref.ddqm + self._kd * de + self._kp * e) + self.dynamics.nle(q, v)
+        return computed_torque(self.dynamics, q, v, e, de, ref.ddqm, self._kd, self._kp)
 
     def config(self) -> dict[str, Any]:
         """Name and gains."""

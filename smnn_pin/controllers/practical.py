@@ -27,6 +27,25 @@
   does not integrate e into S nor advance the adaptation laws (W, V, m, s, eps)
   over the following period. The factor is logged as ``scale``.
 
+* **Saturation fallback** (``fallback_s`` [rad/s], needs ``torque_limit``): a
+  supervisor between the SMNN and the nominal computed-torque law (Eq. 34, same lam,
+  clipped per joint at the limit). The fallback takes over when the SMNN's sliding
+  mode is lost under saturation (its torque scaled and max_j |S_j| > ``fallback_s``),
+  or when the demand exceeds the limit (the fallback's own torque does) while
+  max_j |S_j| > ``fallback_s`` / 4, once either has held for ``FALLBACK_ENTER`` =
+  0.3 s (shorter saturations, such as a triangle's corners, the SMNN rides out as
+  before; at 0.1 s the fallback took the corners and cost the triangle runs their
+  accuracy). While it drives, the integral of e, the network and eps are frozen. It
+  hands back once its torque is within the limit and either max_j |S_j| <
+  ``fallback_s`` / 4 or its torque has stayed within the limit for ``FALLBACK_HOLD``
+  = 0.5 s. Why (measurements in docs/against-the-field.md): under
+  a limit the arm cannot meet, the relay switches on S = e' + 2 lam e + lam^2 int e,
+  i.e. along e' = -2 lam e, too steep for the deceleration the limit leaves, so it
+  brakes too late and each swing overshoots more; freezing (anti-windup) alone does
+  not help, nothing then adapts and the torque stays scaled. Computed torque's
+  switching line e' = -lam e / 2 is gentler. Logged as ``fallback`` (1 on the samples
+  the fallback drove). Default None: no fallback.
+
 * **Velocity low-pass in the controller** (``velocity_cutoff`` [Hz]): the
   measured velocity goes through :class:`~smnn_pin.sensors.LowPass` before S
   is formed (default None: no filter).
@@ -48,14 +67,20 @@ from ..exceptions import ConfigurationError
 from ..references import RefSample
 from ..robot import Robot
 from ..sensors import LowPass
+from .computed_torque import computed_torque
 from .smnn import SMNN
 
 BOUNDARIES = ("sign", "fixed", "adaptive")
+#: Once the fallback's torque has stayed within the limit this long [s], the SMNN gets the arm back.
+FALLBACK_HOLD = 0.5
+#: The fallback takes over only once its condition has held this long [s] (a triangle's corner is shorter).
+FALLBACK_ENTER = 0.3
 EPS_LAWS = ("paper", "deadzone")
 
 #: Named option sets. ``practical``: boundary layer of width eps / g with g = 200 1/s,
 #: dead-zone eps law projected onto [0, 300] from eps(0) = 100, whole-vector torque
-#: scaling at 250 N m with anti-windup, velocity through a 20 Hz low-pass.
+#: scaling at 250 N m with anti-windup, velocity through a 20 Hz low-pass, and the
+#: computed-torque fallback under saturation (``fallback_s`` = 1 rad/s).
 PRESETS: dict[str, dict[str, Any]] = {
     "practical": {
         "boundary": "adaptive",
@@ -66,6 +91,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "torque_limit": 250.0,
         "anti_windup": True,
         "velocity_cutoff": 20.0,
+        "fallback_s": 1.0,
     },
 }
 
@@ -93,6 +119,8 @@ class PracticalSMNN(SMNN):
             scalar / (nv,) limit > 0 in [N m] for whole-vector scaling.
         anti_windup: Freeze the integral of e and the adaptation laws after a scaled sample.
         velocity_cutoff: Cutoff > 0 [Hz] of a low-pass on the measured velocity, or None.
+        fallback_s: max |S| > 0 [rad/s] above which a scaled sample hands over to the
+            computed-torque fallback (needs ``torque_limit``), or None.
         **smnn_options: The options of :class:`~smnn_pin.controllers.smnn.SMNN`
             (``lam``, ``eta``, ``hidden``, ``seed``, ``torque_map``, ``eps0``, ``s_min``).
 
@@ -103,8 +131,27 @@ class PracticalSMNN(SMNN):
     """
 
     name = "smnn:custom"
-    member_arrays = (*SMNN.member_arrays, "_phi", "_gain", "_sigma", "_eps_max", "_limit", "_aw", "_lp_omega")
-    state_arrays = (*SMNN.state_arrays, "_scale", "_frozen", "frozen_samples", "_lp_y")
+    member_arrays = (
+        *SMNN.member_arrays,
+        "_phi",
+        "_gain",
+        "_sigma",
+        "_eps_max",
+        "_limit",
+        "_aw",
+        "_lp_omega",
+        "_fb_s",
+    )
+    state_arrays = (
+        *SMNN.state_arrays,
+        "_scale",
+        "_frozen",
+        "frozen_samples",
+        "_lp_y",
+        "_in_fb",
+        "_since",
+        "_held",
+    )
     #: What the anti-windup freezes: the integral and every adapted estimate.
     frozen_state = ("W", "V", "m", "s", "int_e", "eps", "s_clamped_total", "_n_clamped")
 
@@ -121,6 +168,7 @@ class PracticalSMNN(SMNN):
         torque_limit: Any = None,
         anti_windup: bool = True,
         velocity_cutoff: float | None = None,
+        fallback_s: float | None = None,
         **smnn_options: Any,
     ):
         if boundary not in BOUNDARIES:
@@ -178,6 +226,10 @@ class PracticalSMNN(SMNN):
                 limit = positive_joint_vector(torque_limit, robot.nv, "controller torque limit")
             self._limit = limit[None]
         super().__init__(robot, **smnn_options)
+        self.fallback_s = None if fallback_s is None else _positive(fallback_s, "fallback_s", "rad/s")
+        if self.fallback_s is not None and self._limit is None:
+            raise ConfigurationError("fallback_s needs a torque_limit (the fallback is for saturation)")
+        self._fb_s = np.array([np.nan if self.fallback_s is None else self.fallback_s])  # NaN: off
         if self.eps_max is not None and self.eps0 >= self.eps_max:
             raise ConfigurationError(f"eps0 = {self.eps0} must be < eps_max = {self.eps_max}")
         # per-member numbers (an absent option is a neutral value: sigma 0, eps_max inf)
@@ -195,6 +247,7 @@ class PracticalSMNN(SMNN):
             self.eps_law,
             self._limit is None,
             self.velocity_cutoff is None,
+            self.fallback_s is None,
         )
 
     def reset(self) -> None:
@@ -204,6 +257,9 @@ class PracticalSMNN(SMNN):
         self._frozen = np.zeros(self.size, dtype=bool)
         self.frozen_samples = np.zeros(self.size, dtype=int)
         self._lp_y: np.ndarray | None = None
+        self._in_fb = np.zeros(self.size, dtype=bool)  # the fallback drives
+        self._since = np.zeros(self.size)  # last sample the fallback's torque exceeded the limit [s]
+        self._held = np.zeros(self.size)  # last sample the SMNN held its sliding mode [s]
 
     # ------------------------------------------------------------------ law
     def layer_width(self) -> np.ndarray:
@@ -267,6 +323,40 @@ class PracticalSMNN(SMNN):
             self.frozen_samples = self.frozen_samples + frozen
         tau, self._scale = self.scale_torque(self.torque(q, self._law(e, de)))
         self._frozen = self._aw & (self._scale < 1.0)
+        if self.fallback_s is not None:
+            tau = self.saturation_fallback(t, q, v, ref, e, de, tau)
+        return tau
+
+    def saturation_fallback(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        ref: RefSample,
+        e: np.ndarray,
+        de: np.ndarray,
+        tau: np.ndarray,
+    ) -> np.ndarray:
+        """The torques (B, nv) after the fallback's switch (module docstring); freezes the laws it drives."""
+        assert self._limit is not None
+        s_max = np.abs(self._last_s).max(axis=1)
+        fb_s = self._fb_s
+        tau_ct = computed_torque(self.dynamics, q, v, e, de, ref.ddqm, self._kd, self._kp)
+        limit = np.broadcast_to(self._limit, tau.shape)
+        ct_saturated = (np.abs(tau_ct) > limit).any(axis=1)
+        self._since = np.where(ct_saturated, t, self._since)
+        off = ~self._in_fb
+        trigger = ((self._scale < 1.0) & (s_max > fb_s)) | (ct_saturated & (s_max > 0.25 * fb_s))
+        self._held = np.where(off & ~trigger, t, self._held)  # the SMNN holds its sliding mode
+        enter = off & trigger & (t - self._held >= FALLBACK_ENTER)  # shorter: the SMNN rides it out
+        leave = ~ct_saturated & ((s_max < 0.25 * fb_s) | (t - self._since >= FALLBACK_HOLD))
+        self._in_fb = enter | (self._in_fb & ~leave)
+        if not self._in_fb.any():
+            return tau
+        drive = self._in_fb
+        self._frozen = self._frozen | drive
+        tau = tau.copy()
+        tau[drive] = np.clip(tau_ct[drive], -limit[drive], limit[drive])
         return tau
 
     def _advance(self, dt: float) -> None:
@@ -277,11 +367,16 @@ class PracticalSMNN(SMNN):
     # -------------------------------------------------------------- logging
     def log_shapes(self) -> dict[str, tuple[int, ...]]:
         """SMNN's signals plus the torque scale factor and the layer width."""
-        return {**super().log_shapes(), "scale": (), "phi": ()}
+        return {**super().log_shapes(), "scale": (), "phi": (), "fallback": ()}
 
     def log_values(self, names: Collection[str]) -> dict[str, np.ndarray]:
         """This sample's signals (B, ...)."""
-        return {**super().log_values(names), "scale": self._scale, "phi": self.layer_width()}
+        return {
+            **super().log_values(names),
+            "scale": self._scale,
+            "phi": self.layer_width(),
+            "fallback": self._in_fb.astype(float),
+        }
 
     def config(self) -> dict[str, Any]:
         """SMNN's configuration plus every practical option."""
@@ -297,6 +392,7 @@ class PracticalSMNN(SMNN):
             torque_scaling="whole vector" if self._limit is not None else None,
             anti_windup=self.anti_windup,
             velocity_cutoff=self.velocity_cutoff,
+            fallback_s=self.fallback_s,
         )
         return cfg
 
