@@ -98,6 +98,12 @@ CONTROLLER_CASES = {
         "smnn:custom",
         [{"velocity_cutoff": 10.0 + 5 * i, "boundary": "adaptive", "gain": 200.0} for i in range(5)],
     ),
+    "smc": ("smc", [{"k": [30.0 + 10 * i, 8.0 + i], "phi": 0.2 + 0.1 * i, **LAMS[i]} for i in range(5)]),
+    "slotine-li": ("slotine-li", [{"gamma": 5.0 + 5 * i, **LAMS[i]} for i in range(5)]),
+    "slotine-li-physical": (
+        "slotine-li",
+        [{"projection": "physical", "gamma": 20.0 * (i + 1), "kd": 50.0 + i} for i in range(5)],
+    ),
 }
 
 
@@ -109,6 +115,33 @@ def test_every_registered_controller_has_a_case():
 def test_controller_members_equal_single_runs(case):
     controller, options = CONTROLLER_CASES[case]
     _assert_member_is_single(_members(controller, options))
+
+
+def test_fallback_members_equal_single_runs_and_take_over():
+    """The practical SMNN's saturation fallback, per member: some members hand over, some never."""
+    limits = (30.0, 60.0, [40.0, 20.0], 90.0, 1000.0)
+    members = [
+        Scenario(
+            controller="smnn:custom",
+            controller_options={
+                "boundary": "adaptive",
+                "gain": 200.0,
+                "torque_limit": limits[i],
+                "fallback_s": (0.2, 0.5, 0.3, 1.0, 1.0)[i],
+            },
+            seed=i,
+            payload_mass=PAYLOADS[i],
+            case=1 + i % 2,
+            horizon=1.5,
+            substep=5e-4,
+            payload_time=0.5,
+            disturbance_time=1.0,
+        )
+        for i in range(5)
+    ]
+    _assert_member_is_single(members)
+    took_over = [bool(run(sc).logs["fallback"].any()) for sc in members]
+    assert any(took_over[:3]) and not took_over[4], took_over
 
 
 def test_scaling_case_does_scale_and_freeze():

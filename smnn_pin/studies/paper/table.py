@@ -16,6 +16,7 @@ import numpy as np
 
 from ...metrics import chattering, max_abs_error, rms, rms_error
 from ...simulate import SimulationResult
+from ..digits import CHAOTIC_DIGITS, CHAOTIC_NOTE, is_chaotic, sig
 
 #: A run whose |e| exceeds this anywhere [rad] is reported as ``lost`` (the arm went around).
 LOST_ERROR = math.pi
@@ -125,10 +126,12 @@ def summarize_study(records: Sequence[dict[str, Any]], nv: int) -> dict[str, Any
     return out
 
 
-def fmt_number(x: float | None) -> str:
-    """A table number: 4 significant digits at most, ``-`` for no value."""
+def fmt_number(x: float | None, digits: int | None = None) -> str:
+    """A table number: 4 significant digits at most (``digits`` given: that many), ``-`` for no value."""
     if x is None or not math.isfinite(x):
         return "-"
+    if digits is not None:
+        return sig(x, digits)
     a = abs(x)
     if a == 0:
         return "0"
@@ -139,13 +142,19 @@ def fmt_number(x: float | None) -> str:
     return f"{x:.2e}"
 
 
-def fmt_cell(stats: dict[str, Any], n_runs: int) -> str:
-    """One value, or ``mean [min, max]`` over seeds, with ``(n=k)`` if some seeds had none."""
+def fmt_cell(stats: dict[str, Any], n_runs: int, digits: int | None = None) -> str:
+    """One value, or ``mean [min, max]`` over seeds, with ``(n=k)`` if some seeds had none.
+
+    ``digits``: significant digits (:mod:`~smnn_pin.studies.digits`; None: up to 4).
+    """
     if stats["n"] == 0:
         return "-"
     if n_runs == 1:
-        return fmt_number(stats["mean"])
-    text = f"{fmt_number(stats['mean'])} [{fmt_number(stats['min'])}, {fmt_number(stats['max'])}]"
+        return fmt_number(stats["mean"], digits)
+    text = (
+        f"{fmt_number(stats['mean'], digits)} "
+        f"[{fmt_number(stats['min'], digits)}, {fmt_number(stats['max'], digits)}]"
+    )
     if stats["n"] < n_runs:
         text += f" (n={stats['n']})"
     return text
@@ -197,10 +206,11 @@ def table_rows(report: dict[str, Any]) -> list[list[str]]:
         if n_runs > 1:
             label += f", {n_runs} seeds"
         status = status_text(st["runs"])
+        digits = CHAOTIC_DIGITS if is_chaotic(st["controller"]) else None
         for j in range(st["nv"]):
             cells = [label if j == 0 else "", str(j + 1)]
-            cells += [fmt_cell(summ[k][j], n_runs) for k in METRICS if k != "eps_final"]
-            cells.append(fmt_cell(summ["eps_final"], n_runs))
+            cells += [fmt_cell(summ[k][j], n_runs, digits) for k in METRICS if k != "eps_final"]
+            cells.append(fmt_cell(summ["eps_final"], n_runs, digits))
             cells.append(status if j == 0 else "")
             rows.append(cells)
     return rows
@@ -220,4 +230,6 @@ def results_markdown(report: dict[str, Any]) -> str:
         f" (n = seeds with samples in the window). Status: diverged = the simulation stopped "
         f"(state or torque past its limit), lost = max |e| > {LOST_ERROR:.3g} rad (the arm went around)."
     )
+    if any(is_chaotic(st["controller"]) for st in report["studies"]):
+        notes += " " + CHAOTIC_NOTE
     return "\n".join(lines) + "\n\n" + notes + "\n"

@@ -30,6 +30,7 @@ import numpy as np
 from ...exceptions import ConfigurationError
 from ...metrics import chattering, max_abs_error, rms, rms_error
 from ...scenario import Scenario, run
+from ..digits import CHAOTIC_DIGITS, CHAOTIC_NOTE, STABLE_DIGITS, digits_for, sig
 
 #: The torque limit of every compared controller [N m].
 TORQUE_LIMIT = 250.0
@@ -258,18 +259,18 @@ def summarize(records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
-def _fmt(x: float) -> str:
+def _fmt(x: float, digits: int = STABLE_DIGITS) -> str:
     if not np.isfinite(x):
         return "inf"
     if x == 0:
         return "0"
-    if abs(x) >= 1e4 or abs(x) < 1e-3:
+    if digits == STABLE_DIGITS and (abs(x) >= 1e4 or abs(x) < 1e-3):
         return f"{x:.1e}"
-    return f"{x:.3g}"
+    return sig(x, digits)
 
 
-def _pair(v: Sequence[float]) -> str:
-    return " / ".join(_fmt(x) for x in v)
+def _pair(v: Sequence[float], digits: int = STABLE_DIGITS) -> str:
+    return " / ".join(_fmt(x, digits) for x in v)
 
 
 def format_table(rows: Sequence[dict[str, Any]]) -> str:
@@ -279,14 +280,20 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
         "RMS tau [N m] | peak tau [N m] | smoothness [N m] | eps(10) | lost |"
     )
     lines = [head, "|" + "---|" * 10]
+    chaotic = False
     for r in rows:
         label = CONDITIONS[r["condition"]][0] if r["condition"] in CONDITIONS else r["condition"]
-        eps = "-" if r["eps_10"] is None else _fmt(r["eps_10"])
+        name = CONTROLLERS[r["controller"]][0] if r["controller"] in CONTROLLERS else r["controller"]
+        d = digits_for(name)
+        chaotic |= d == CHAOTIC_DIGITS
+        eps = "-" if r["eps_10"] is None else _fmt(r["eps_10"], d)
         lines.append(
-            f"| {label} | {r['controller']} | {_pair(r['rms_e_2_6'])} | {_pair(r['rms_e_6_10'])} | "
-            f"{_pair(r['max_e_8_10'])} | {_pair(r['rms_tau'])} | {_pair(r['peak_tau'])} | "
-            f"{_pair(r['smoothness'])} | {eps} | {r['lost']}/{r['runs']} |"
+            f"| {label} | {r['controller']} | {_pair(r['rms_e_2_6'], d)} | {_pair(r['rms_e_6_10'], d)} | "
+            f"{_pair(r['max_e_8_10'], d)} | {_pair(r['rms_tau'], d)} | {_pair(r['peak_tau'], d)} | "
+            f"{_pair(r['smoothness'], d)} | {eps} | {r['lost']}/{r['runs']} |"
         )
+    if chaotic:
+        lines += ["", CHAOTIC_NOTE]
     return "\n".join(lines)
 
 

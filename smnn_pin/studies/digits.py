@@ -1,0 +1,62 @@
+"""How many digits a study's table may claim (docs/development.md, "Floating point across machines").
+
+numpy's OpenBLAS picks its kernels by CPU, so a run's last bits differ from one
+machine to another. Where the closed loop is stable that stays in the last bits;
+where it is chaotic (the sampled relay eps sgn(S) of the literal SMNN and its
+weighted variant, and the NN alone), a 1e-16 difference grows until the numbers
+after the first seconds belong to the machine. Measured on the paper's ten
+studies, seed 0, under three OpenBLAS kernels (Haswell, SkylakeX, Sandybridge)
+on one machine:
+
+* computed torque, SMC, Slotine-Li and the practical SMNN (boundary layer): every
+  number agrees to 1e-13 relative;
+* the SMNN: error metrics after 2 s differ by up to 14 % (RMS) and 34 % (max |e|
+  on [8, 10]), torque metrics by up to 1 %; smnn:weighted up to 20 %;
+* the NN alone: up to 53 %, from the first phase on.
+
+So a table shows :data:`STABLE_DIGITS` significant digits of a stable run's numbers
+and :data:`CHAOTIC_DIGITS` of a chaotic run's, and says so under the table.
+"""
+
+from __future__ import annotations
+
+import math
+
+#: Registry names of the controllers whose closed loop is chaotic (sgn(S) relay sampled at Ts,
+#: or the NN alone); tests/test_digits.py checks each registered controller against this set.
+CHAOTIC_CONTROLLERS = frozenset({"smnn", "nn", "smnn:custom", "smnn:weighted", "nn:weighted"})
+#: Significant digits of numbers rounding does not move.
+STABLE_DIGITS = 3
+#: Significant digits of a chaotic run's numbers: the first is the law's, the second is shown
+#: with the warning of :data:`CHAOTIC_NOTE`.
+CHAOTIC_DIGITS = 2
+#: The sentence under a table that has chaotic rows.
+CHAOTIC_NOTE = (
+    "Rows of the literal SMNN, its weighted variant and the NN alone (chaotic closed loops: a "
+    "1e-16 rounding difference grows) show 2 significant digits: on another CPU their numbers "
+    "differ by up to 15-35 % (SMNN) and 50 % (NN alone); the other rows are the same on every "
+    "machine to 1e-12."
+)
+
+
+def is_chaotic(controller: str) -> bool:
+    """True if ``controller`` (a registry name) has a chaotic closed loop (module docstring)."""
+    return controller in CHAOTIC_CONTROLLERS
+
+
+def digits_for(controller: str) -> int:
+    """Significant digits a table may show of ``controller``'s runs."""
+    return CHAOTIC_DIGITS if is_chaotic(controller) else STABLE_DIGITS
+
+
+def sig(x: float, digits: int) -> str:
+    """``x`` to ``digits`` significant digits: plain notation on [1e-3, 1e5), else scientific."""
+    if not math.isfinite(x):
+        return "inf" if math.isinf(x) else "-"
+    if x == 0:
+        return "0"
+    a = abs(x)
+    if a < 1e-3 or a >= 1e5:
+        return f"{x:.{digits - 1}e}"
+    rounded = float(f"{x:.{digits}g}")
+    return f"{rounded:.{max(0, digits - 1 - math.floor(math.log10(abs(rounded))))}f}"

@@ -1,0 +1,54 @@
+"""The digits the study tables may claim of chaotic closed loops.
+
+:data:`smnn_pin.studies.digits.CHAOTIC_CONTROLLERS` is a measurement (its module
+docstring: the same runs under three OpenBLAS kernels, which a test may not select);
+the tests check the set names controllers and that the tables follow it.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from smnn_pin.controllers import REGISTRY
+from smnn_pin.studies.digits import CHAOTIC_CONTROLLERS, sig
+
+
+def test_paper_table_shows_chaotic_studies_with_two_digits():
+    from smnn_pin.studies.paper.table import results_markdown
+
+    def study(name, controller, value):
+        cell = {"n": 1, "mean": value, "min": value, "max": value}
+        summ = {k: [cell] for k in ("rms_e_0", "rms_e_1", "rms_e_2", "max_e_end", "rms_tau", "chattering")}
+        summ["eps_final"] = {"n": 0}
+        run = {"status": "ok", "metrics": {}}
+        return {
+            "name": name,
+            "controller": controller,
+            "figure": None,
+            "nv": 1,
+            "summary": summ,
+            "runs": [run],
+        }
+
+    studies = [study("a", "ct", 0.0123456), study("b", "smnn", 0.0123456)]
+    report = {"horizon": 10.0, "ts": 1e-3, "studies": studies}
+    md = results_markdown(report)
+    ct_row, smnn_row = [line for line in md.splitlines() if line.startswith("| a") or line.startswith("| b")]
+    assert "0.0123 " in ct_row and "0.012 " in smnn_row and "0.0123" not in smnn_row
+    assert "2 significant digits" in md
+def test_every_chaotic_name_is_a_controller():
+    assert CHAOTIC_CONTROLLERS <= set(REGISTRY)
+
+
+@pytest.mark.parametrize(
+    ("x", "digits", "text"),
+    [
+        (1765.0, 2, "1800"),
+        (0.000733, 2, "7.3e-04"),
+        (0.0492, 2, "0.049"),
+        (9.96, 2, "10"),
+        (0.0492, 3, "0.0492"),
+    ],
+)
+def test_significant_digits(x, digits, text):
+    assert sig(x, digits) == text
