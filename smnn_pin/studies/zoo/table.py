@@ -4,15 +4,28 @@ from __future__ import annotations
 
 from typing import Any, Sequence
 
-from .spec import FINE_SUBSTEP
+from ..digits import CHAOTIC_DIGITS, CHAOTIC_NOTE, is_chaotic, sig
+from .spec import CONTROLLERS, FINE_SUBSTEP
+
+#: Column key -> registry name (``smnn-rule`` -> ``smnn:weighted``).
+_REGISTRY_NAMES = {c.key: c.controller for c in CONTROLLERS}
 
 
-def _num(x: float | None, fmt: str = ".2e") -> str:
-    return "-" if x is None else format(x, fmt)
+def _chaotic(key: str) -> bool:
+    """True for a column whose closed loop is chaotic (:mod:`~smnn_pin.studies.digits`)."""
+    return is_chaotic(_REGISTRY_NAMES.get(key, key))
 
 
-def _ratios(values: Sequence[float | None]) -> str:
-    return ", ".join("-" if v is None else (f"x{v:.3g}") for v in values)
+def _num(x: float | None, fmt: str = ".2e", chaotic: bool = False) -> str:
+    if x is None:
+        return "-"
+    return sig(x, CHAOTIC_DIGITS) if chaotic else format(x, fmt)
+
+
+def _ratios(values: Sequence[float | None], chaotic: bool = False) -> str:
+    return ", ".join(
+        "-" if v is None else (f"x{sig(v, CHAOTIC_DIGITS)}" if chaotic else f"x{v:.3g}") for v in values
+    )
 
 
 def _phase_label(phase: Sequence[float], last: bool) -> str:
@@ -33,18 +46,19 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         rms = list(r["rms_error"]) + [None] * (len(phases) - len(r["rms_error"]))
+        ch = _chaotic(r["controller"])
         cells = (
             [r["robot"], str(r["case"]), r["controller"], r["gains"], f"{1e3 * r['substep']:.3g}"]
-            + [_num(x) for x in rms]
+            + [_num(x, chaotic=ch) for x in rms]
             + [
-                _num(r["max_abs_error"]),
-                _num(r["rms_torque_ratio"], ".3g"),
-                _num(r["peak_torque_ratio"], ".3g"),
-                _num(r["chattering_ratio"], ".3g"),
-                _num(r["eps_final"], ".4g"),
+                _num(r["max_abs_error"], chaotic=ch),
+                _num(r["rms_torque_ratio"], ".3g", ch),
+                _num(r["peak_torque_ratio"], ".3g", ch),
+                _num(r["chattering_ratio"], ".3g", ch),
+                _num(r["eps_final"], ".4g", ch),
                 f"{r['wall_time_s']:.2f}",
                 f"yes ({r['t_end']:.2f} s)" if r["diverged"] else "no",
-                "" if r["controller"] == "ct" else _ratios(r.get("vs_ct", [])),
+                "" if r["controller"] == "ct" else _ratios(r.get("vs_ct", []), ch),
                 r.get("status", ""),
             ]
         )
@@ -71,14 +85,17 @@ def format_summary_table(
             if r is None:
                 cells += ["-", "-"] + ([] if key == "ct" else ["-"])
                 continue
+            ch = _chaotic(key)
             after = [x for (t0, _), x in zip(r["phases"], r["rms_error"]) if t0 >= 2.0 - 1e-9]
-            cells += [" / ".join(_num(x) for x in after), _num(r["rms_torque_ratio"], ".2g")]
+            cells += [" / ".join(_num(x, chaotic=ch) for x in after), _num(r["rms_torque_ratio"], ".2g")]
             if key != "ct":
                 verdict = r.get("status", "")
                 if verdict in ("beats CT", "loses to CT"):
-                    verdict += f" ({_ratios(r.get('vs_ct', []))})"
+                    verdict += f" ({_ratios(r.get('vs_ct', []), ch)})"
                 cells.append(verdict)
         lines.append("| " + " | ".join(cells) + " |")
+    if any(_chaotic(key) for key in keys):
+        lines += ["", CHAOTIC_NOTE]
     return "\n".join(lines) + "\n"
 
 
