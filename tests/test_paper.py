@@ -183,6 +183,9 @@ def test_markdown_cells_equal_the_recomputed_numbers(demo):
     assert len(body) == 2 * len(report["studies"])
     for i, st in enumerate(report["studies"]):
         again = [recompute(out / rec["path"]) for rec in st["runs"]]
+        # chaotic closed loops (smnn, nn) are shown to 2 significant digits (smnn_pin.studies.digits)
+        digits = 2 if st["controller"] in ("smnn", "nn") else None
+        fmt = lambda x: paper.fmt_number(x, digits)  # noqa: E731
         for j in range(2):
             cells = [c.strip() for c in body[2 * i + j]]
             assert cells[1] == str(j + 1)
@@ -196,16 +199,16 @@ def test_markdown_cells_equal_the_recomputed_numbers(demo):
                 if not finite:
                     expected = "-"
                 elif len(vals) == 1:
-                    expected = paper.fmt_number(vals[0])
+                    expected = fmt(vals[0])
                 else:
                     mean, lo, hi = np.mean(finite), min(finite), max(finite)
-                    expected = f"{paper.fmt_number(mean)} [{paper.fmt_number(lo)}, {paper.fmt_number(hi)}]"
+                    expected = f"{fmt(mean)} [{fmt(lo)}, {fmt(hi)}]"
                 assert cells[2 + col] == expected, (st["name"], j, key)
             eps = [a["eps_final"] for a in again]
             if eps[0] is None:
                 assert cells[8] == "-"
             elif len(eps) == 1:
-                assert cells[8] == paper.fmt_number(eps[0])
+                assert cells[8] == fmt(eps[0])
 
 
 def test_status_is_honest(demo):
