@@ -36,6 +36,8 @@ def test_paper_table_shows_chaotic_studies_with_two_digits():
     ct_row, smnn_row = [line for line in md.splitlines() if line.startswith("| a") or line.startswith("| b")]
     assert "0.0123 " in ct_row and "0.012 " in smnn_row and "0.0123" not in smnn_row
     assert "2 significant digits" in md
+
+
 def test_every_chaotic_name_is_a_controller():
     assert CHAOTIC_CONTROLLERS <= set(REGISTRY)
 
@@ -52,3 +54,33 @@ def test_every_chaotic_name_is_a_controller():
 )
 def test_significant_digits(x, digits, text):
     assert sig(x, digits) == text
+
+
+def test_zoo_field_table_rows_and_digits():
+    from smnn_pin.studies.zoo.rows import compare_to_ct
+    from smnn_pin.studies.zoo.table import format_field_table
+
+    def row(controller, rms):
+        return {
+            "robot": "ur5",
+            "case": 1,
+            "controller": controller,
+            "phases": [[0.0, 2.0], [2.0, 6.0], [6.0, 10.0]],
+            "rms_error": [0.1, rms, rms],
+            "rms_torque_ratio": 0.5,
+            "peak_torque_ratio": 0.7,
+            "chattering_ratio": 0.001,
+            "diverged": False,
+            "t_end": 10.0,
+        }
+
+    rows = [row("ct", 0.0563), row("slotine-li", 0.00171), row("smnn", 0.000381)]
+    compare_to_ct(rows)
+    lines = format_field_table(rows).splitlines()
+    ct, sli, smnn = (
+        next(line for line in lines if f"| {label} |" in line)
+        for label in ("CT", "Slotine-Li", "SMNN (paper)")
+    )
+    assert "5.63e-02 / 5.63e-02" in ct and "baseline" in ct
+    assert "1.71e-03" in sli and "beats CT (x32.9, x32.9)" in sli
+    assert "3.8e-04 / 3.8e-04" in smnn and "beats CT (x150, x150)" in smnn

@@ -99,6 +99,55 @@ def format_summary_table(
     return "\n".join(lines) + "\n"
 
 
+#: Row labels of :func:`format_field_table`, in its order (zoo column key -> label).
+FIELD_LABELS = {
+    "ct": "CT",
+    "smc": "SMC",
+    "slotine-li": "Slotine-Li",
+    "smnn": "SMNN (paper)",
+    "smnn-rule": "weighted SMNN",
+    "practical": "practical SMNN",
+}
+
+
+def format_field_table(rows: Sequence[dict[str, Any]]) -> str:
+    """The "Against the field" table (docs/against-the-field.md): per robot, case and controller.
+
+    RMS error pooled over joints after 2 s, RMS / peak torque and chatter over the URDF
+    limit, and the verdict against CT; chaotic columns with 2 significant digits.
+    """
+    by = {(r["robot"], r["case"], r["controller"]): r for r in rows}
+    pairs = list(dict.fromkeys((r["robot"], r["case"]) for r in rows))
+    lines = [
+        "| robot | case | controller | RMS e [2,6) / [6,10] (rad) | RMS tau / limit | peak tau / limit | "
+        "chatter / limit | status |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for robot, case in pairs:
+        for key, label in FIELD_LABELS.items():
+            r = by.get((robot, case, key))
+            if r is None:
+                continue
+            ch = _chaotic(key)
+            after = [x for (t0, _), x in zip(r["phases"], r["rms_error"]) if t0 >= 2.0 - 1e-9]
+            status = r.get("status", "")
+            if status in ("beats CT", "loses to CT"):
+                status += f" ({_ratios(r.get('vs_ct', []), ch)})"
+            cells = [
+                robot,
+                str(case),
+                label,
+                " / ".join(_num(x, chaotic=ch) for x in after),
+                _num(r["rms_torque_ratio"], ".2g"),
+                _num(r["peak_torque_ratio"], ".2g"),
+                _num(r["chattering_ratio"], ".2g"),
+                status,
+            ]
+            lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", CHAOTIC_NOTE]
+    return "\n".join(lines) + "\n"
+
+
 def format_check(rows: Sequence[dict[str, Any]]) -> str:
     """The plant-step check as markdown: CT at the zoo's h against h = 0.1 ms."""
     if not rows:
@@ -157,6 +206,8 @@ def format_markdown(summary: dict[str, Any]) -> str:
         format_summary_table(summary["rows"]),
         "## Every run\n",
         format_table(summary["rows"]),
+        "## Against the field (docs/against-the-field.md)\n",
+        format_field_table(summary["rows"]),
     ]
     if summary.get("check"):
         parts += ["## Plant step check (computed torque)\n", format_check(summary["check"])]
