@@ -90,6 +90,7 @@ nav:
   - API reference:
       - Overview: api/index.md
       - Scenario and run: api/scenario.md
+      - Motion and records: api/motion.md
       - simulate: api/simulate.md
       - Robot: api/robot.md
       - Plant: api/plant.md
