@@ -155,3 +155,17 @@ def worker_pool(
             pool.kill()
         raise
     pool.close()
+
+
+def mark_interrupted(text: str, stop: dict[str, Any] | None, what: str) -> str:
+    """``text`` with the banner of an interrupted study in front (``stop``: finished and runs), else as is.
+
+    Args:
+        text: The study's markdown.
+        stop: The report's ``interrupted`` entry (``finished``, ``runs``), or None.
+        what: What the banner says holds only the finished runs (``this report``, ``this table``).
+    """
+    if not stop:
+        return text
+    banner = f"**Interrupted**: {stop['finished']} of {stop['runs']} runs finished; {what} has only those."
+    return banner + "\n\n" + text

@@ -17,7 +17,7 @@ import numpy as np
 from ...exceptions import ConfigurationError, SmnnPinError
 from ...results import check_writable, write_json
 from ...scenario import PAPER_ROBOT
-from ..interrupts import as_interrupted, shielded
+from ..interrupts import as_interrupted, mark_interrupted, shielded
 from .animation import ANIMATION_FILE, ANIMATION_STUDY, export_animation
 from .studies import Study, paper_studies
 from .table import LOST_ERROR, results_markdown, summarize_study, table_windows
@@ -217,13 +217,7 @@ def _write_report(report: dict[str, Any], out: Path, start: float, workers: int 
     report["wall_time_s"] = time.perf_counter() - start
     report["workers"] = max(1, min(workers or os.cpu_count() or 1, n_jobs))
     write_json(out / "results.json", report)
-    text = full_markdown(report)
-    stop = report.get("interrupted")
-    if stop:
-        text = (
-            f"**Interrupted**: {stop['finished']} of {stop['runs']} runs finished; "
-            "this report has only those.\n\n" + text
-        )
+    text = mark_interrupted(full_markdown(report), report.get("interrupted"), "this report")
     (out / "results.md").write_text(text)
 
 

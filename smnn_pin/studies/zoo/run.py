@@ -13,7 +13,7 @@ import numpy as np
 from ...controllers.weighted import inertia_weights
 from ...exceptions import ConfigurationError
 from ...results import check_writable, write_json
-from ..interrupts import as_interrupted, shielded, worker_pool
+from ..interrupts import as_interrupted, mark_interrupted, shielded, worker_pool
 from .jobs import ZooJob, _nominal, check_jobs, run_job, zoo_jobs
 from .rows import compare_to_ct
 from .spec import CONTROLLERS, FINE_SUBSTEP, ZOO, ZOO_TS, ZooController, ZooRobot
@@ -169,13 +169,7 @@ def _summary(
 
 def _write(out: Path, summary: dict[str, Any]) -> None:
     write_json(out / "zoo.json", summary)
-    text = format_markdown(summary)
-    stop = summary.get("interrupted")
-    if stop:
-        text = (
-            f"**Interrupted**: {stop['finished']} of {stop['runs']} runs finished; "
-            "this table has only those.\n\n" + text
-        )
+    text = mark_interrupted(format_markdown(summary), summary.get("interrupted"), "this table")
     (out / "zoo.md").write_text(text)
 
 
