@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 from typing import Callable
@@ -91,3 +92,18 @@ def close_figures():
     yield
     if "matplotlib.pyplot" in sys.modules:
         sys.modules["matplotlib.pyplot"].close("all")
+
+
+def assert_same_rows(a, b):
+    """Two sweep tables are equal row for row (wall time aside; NaN equals NaN). Tests import it."""
+    assert len(a) == len(b)
+    for ra, rb in zip(a, b):
+        ra = {k: v for k, v in ra.items() if k != "wall_time_s"}
+        rb = {k: v for k, v in rb.items() if k != "wall_time_s"}
+        assert ra.keys() == rb.keys()
+        for key in ra:
+            x, y = ra[key], rb[key]
+            if isinstance(x, float) and math.isnan(x):
+                assert isinstance(y, float) and math.isnan(y), (ra.get("run"), key)
+            else:
+                assert x == y, (ra.get("run"), key, x, y)

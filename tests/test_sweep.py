@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import assert_same_rows
 
 from smnn_pin.cli import main
 from smnn_pin.exceptions import ConfigurationError, OptionalDependencyError
@@ -37,23 +38,6 @@ AXES = {
     "payload": (0.0, 2.0),
 }
 SWEEP = Sweep(BASE, AXES)
-
-
-def _without_wall_time(rows):
-    return [{k: v for k, v in row.items() if k != "wall_time_s"} for row in rows]
-
-
-def _same_table(a, b):
-    """Rows equal, NaN equal to NaN."""
-    assert len(a) == len(b)
-    for ra, rb in zip(_without_wall_time(a), _without_wall_time(b)):
-        assert ra.keys() == rb.keys()
-        for key in ra:
-            x, y = ra[key], rb[key]
-            if isinstance(x, float) and math.isnan(x):
-                assert isinstance(y, float) and math.isnan(y), key
-            else:
-                assert x == y, (key, x, y)
 
 
 @pytest.fixture(scope="module")
@@ -146,7 +130,7 @@ def test_summary_recomputed_from_the_rows(local):
 def test_files_table_round_trip_and_plots(local, tmp_path):
     paths = write_outputs(local, tmp_path)
     back = read_table(paths["table"])
-    _same_table(back, local.rows)
+    assert_same_rows(back, local.rows)
     assert paths["summary_md"].read_text().startswith("# Sweep summary")
     assert "| smnn:practical | 8 |" in paths["summary_md"].read_text()
     for name in ("rms_error_by_controller", "rms_error_vs_payload", "rms_error_vs_lam"):
@@ -155,17 +139,17 @@ def test_files_table_round_trip_and_plots(local, tmp_path):
         assert png.stat().st_size < 300_000
 
 
-def test_local_worker_processes_give_the_same_table(local):
+def test_local_worker_processes_give_theassert_same_rows(local):
     small = Sweep(BASE, {"controller": ("ct", "smnn:practical"), "seed": (0, 1), "payload": (0.0, 2.0)})
     in_process = run_sweep(small, workers=1, progress=False)
     two = run_sweep(small, workers=2, batch_size=2, progress=False)
     assert two.executor.startswith("local: 2 process(es)")
-    _same_table(two.rows, in_process.rows)
+    assert_same_rows(two.rows, in_process.rows)
     # a run's row does not depend on the batch it ran in: the big sweep's CT rows at lam = 12
     big = [r for r in local.rows if r["controller"] == "ct" and r["lam"] == 12.0]
     small_ct = [r for r in in_process.rows if r["controller"] == "ct"]
     drop = ("run", "run_id", "lam")  # the scenarios differ in lam, so do their ids
-    _same_table(
+    assert_same_rows(
         [{k: v for k, v in r.items() if k not in drop} for r in small_ct],
         [{k: v for k, v in r.items() if k not in drop} for r in big],
     )
@@ -179,7 +163,7 @@ def test_dask_local_cluster_gives_the_local_table(local, tmp_path):
         with distributed.Client(cluster) as client:
             on_dask = run_sweep(SWEEP, client, progress=False)
             assert on_dask.executor.startswith("dask: tcp://127.0.0.1:")
-            _same_table(on_dask.rows, local.rows)
+            assert_same_rows(on_dask.rows, local.rows)
         by_address = run_sweep(Sweep(BASE, {"seed": (0, 1)}), cluster.scheduler_address, progress=False)
         assert [r["seed"] for r in by_address.rows] == [0, 1]
         out = tmp_path / "cli"

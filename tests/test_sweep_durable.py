@@ -9,7 +9,6 @@ give the table of an uninterrupted sweep, row for row (wall time aside).
 
 from __future__ import annotations
 
-import math
 import os
 import shutil
 import signal
@@ -20,6 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import assert_same_rows
 
 from smnn_pin.cli import main
 from smnn_pin.exceptions import UnsupportedModelError
@@ -49,20 +49,6 @@ N_RUNS = 12
 
 def _table(path):
     return [{k: v for k, v in row.items() if k != "wall_time_s"} for row in read_table(path)]
-
-
-def _same_rows(a, b):
-    assert [r["run"] for r in a] == [r["run"] for r in b]
-    for ra, rb in zip(a, b):
-        ra = {k: v for k, v in ra.items() if k != "wall_time_s"}
-        rb = {k: v for k, v in rb.items() if k != "wall_time_s"}
-        assert ra.keys() == rb.keys()
-        for key in ra:
-            x, y = ra[key], rb[key]
-            if isinstance(x, float) and math.isnan(x):
-                assert isinstance(y, float) and math.isnan(y), key
-            else:
-                assert x == y, (ra["run"], key, x, y)
 
 
 @pytest.fixture(scope="module")
@@ -158,10 +144,10 @@ def test_interrupt_keeps_what_finished_and_resume_completes(tmp_path, reference,
     stored, notes = PartStore(out).read()
     assert notes == [] and sorted(r["run"] for r in stored) == [r["run"] for r in partial]
     full = {r["run"]: r for r in _table(reference / "runs.csv")}
-    _same_rows(partial, [full[r["run"]] for r in partial])
+    assert_same_rows(partial, [full[r["run"]] for r in partial])
     # resume (here, one worker) runs the rest: the uninterrupted table, row for row
     assert main([*SWEEP_ARGS, "--workers", "1", "--out", str(out), "--resume"]) == 0
-    _same_rows(_table(out / "runs.csv"), _table(reference / "runs.csv"))
+    assert_same_rows(_table(out / "runs.csv"), _table(reference / "runs.csv"))
 
 
 def test_a_local_worker_killed_stops_the_sweep_with_one_line_and_keeps_the_rows(tmp_path):
@@ -268,7 +254,7 @@ def test_truncated_part_is_dropped_on_resume_and_its_runs_rerun(tmp_path, refere
     captured = capsys.readouterr()
     assert f"dropped unreadable part {victim.name}" in captured.err
     assert f"{N_RUNS} runs (0 diverged, {len(rows)} found in {out2})" in captured.out
-    _same_rows(_table(out2 / "runs.csv"), _table(reference / "runs.csv"))
+    assert_same_rows(_table(out2 / "runs.csv"), _table(reference / "runs.csv"))
 
 
 def test_existing_folder_refused_without_resume_and_other_sweep_refused(tmp_path, reference, capsys):
@@ -286,7 +272,7 @@ def test_existing_folder_refused_without_resume_and_other_sweep_refused(tmp_path
     # resuming a complete sweep runs nothing and gives the same table
     assert main([*SWEEP_ARGS, "--workers", "1", "--out", str(out), "--resume"]) == 0
     assert f"{N_RUNS} found in {out}" in capsys.readouterr().out
-    _same_rows(_table(out / "runs.csv"), _table(reference / "runs.csv"))
+    assert_same_rows(_table(out / "runs.csv"), _table(reference / "runs.csv"))
 
 
 def _sweep_object():
@@ -324,7 +310,7 @@ def test_dask_worker_killed_mid_sweep_still_gives_the_whole_table(tmp_path, refe
     assert "worker" in killed
     assert killed["parts_then"] < len(PartStore(out).parts())  # parts were still coming when it died
     assert result.complete and len(result.rows) == N_RUNS
-    _same_rows(_table(out / "runs.csv"), _table(reference / "runs.csv"))
+    assert_same_rows(_table(out / "runs.csv"), _table(reference / "runs.csv"))
 
 
 def test_a_run_that_raises_gets_an_error_row_and_the_sweep_goes_on(monkeypatch):
