@@ -174,19 +174,20 @@ class LocalExecutor:
         try:
             with worker_pool(self.workers) as pool:
                 pending: dict[Future[Any], Task] = {}
-                while feeder or pending:
-                    while feeder and len(pending) < self.workers + 1:
-                        task = feeder.next()
-                        pending[pool.submit(run_piece, task)] = task
-                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                    for fut in done:
-                        task = pending.pop(fut)
-                        try:
+                try:
+                    while feeder or pending:
+                        while feeder and len(pending) < self.workers + 1:
+                            task = feeder.next()
+                            pending[pool.submit(run_piece, task)] = task
+                        done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                        for fut in done:
+                            task = pending.pop(fut)
                             rows, seconds = fut.result()
-                        except BrokenProcessPool as err:  # killed (OOM killer, kill -9) or crashed
-                            raise SchedulerError(f"A local worker process died ({err})") from err
-                        feeder.done(task, seconds)
-                        on_done(task, rows)
+                            feeder.done(task, seconds)
+                            on_done(task, rows)
+                except BrokenProcessPool as err:  # a worker killed (OOM killer, kill -9) or crashed:
+                    # seen by a result, or by the next submit if the pool broke in between
+                    raise SchedulerError(f"A local worker process died ({err})") from err
         finally:
             if saved is None:
                 os.environ.pop("OMP_WAIT_POLICY", None)
