@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 LOCK := requirements.lock
 # The extras `make test` and `make demo` install (and `make lock` pins).
-EXTRAS := test dev docs
+EXTRAS := test dev docs build
 OUT ?= out/paper
 
 .PHONY: demo test lint docs bench clean chromium lock
@@ -17,8 +17,9 @@ $(BIN)/python:
 
 # Exactly the locked set: every package, transitive ones and the build backend included, comes from
 # the lock; the project itself is installed on top without resolving anything (--no-deps), built by
-# the locked setuptools (--no-build-isolation); pip check fails if the lock misses a requirement.
-$(STAMP): pyproject.toml $(LOCK) | $(BIN)/python
+# the locked setuptools (--no-build-isolation: setup.py compiles smnn_pin/_kernels.cpp against the
+# installed pin wheel, about 3 minutes); pip check fails if the lock misses a requirement.
+$(STAMP): pyproject.toml $(LOCK) setup.py smnn_pin/_kernels.cpp | $(BIN)/python
 	$(BIN)/python -m pip install -q -r $(LOCK)
 	$(BIN)/python -m pip install -q --no-deps --no-build-isolation -e .
 	$(BIN)/python -m pip check

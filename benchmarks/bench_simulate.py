@@ -2,9 +2,9 @@
 
 For the paper's two-link arm and UR5, a 10 s computed-torque run at Ts = 1 ms
 with RK4 substeps h = 1 ms and h = 0.1 ms is timed next to the *floor*: the
-Pinocchio calls that run cannot avoid (4 ABA per substep, one CRBA and one
-nonLinearEffects per controller sample), timed in a plain Python loop in the
-same process. The ratio run / floor says how much the framework adds on top.
+Pinocchio calls that run cannot avoid (4 ABA per substep and the one RNEA of
+the computed-torque law per controller sample), timed in a plain Python loop
+in the same process. The ratio run / floor says how much the framework adds on top.
 Target: ratio <= 2. Prints a table; asserts nothing.
 
     .venv/bin/python benchmarks/bench_simulate.py [--horizon 10] [--repeat 3]
@@ -18,6 +18,7 @@ import time
 import numpy as np
 import pinocchio as pin
 
+from smnn_pin import kernels
 from smnn_pin.controllers import ComputedTorque
 from smnn_pin.plant import ABA_CONVENTION, Plant
 from smnn_pin.references import Command, Reference
@@ -39,16 +40,15 @@ def time_floor(robot: Robot, horizon: float, substep: float) -> float:
     ABA is called as the plant calls it (Pinocchio's WORLD convention).
     """
     model, data, world = robot.model, robot.data, ABA_CONVENTION
-    aba, crba, nle = pin.aba, pin.crba, pin.nonLinearEffects
+    aba, rnea = pin.aba, pin.rnea
     n_samples = int(round(horizon / TS))
     n_sub = int(round(TS / substep))
     q = robot.q_home.copy()
     v = np.full(robot.nv, 0.1)
-    tau = nle(model, data, q, v)
+    tau = pin.nonLinearEffects(model, data, q, v)
     start = time.perf_counter()
     for _ in range(n_samples):
-        crba(model, data, q)
-        nle(model, data, q, v)
+        rnea(model, data, q, v, v)
         for _ in range(n_sub):
             aba(model, data, q, v, tau, world)
             aba(model, data, q, v, tau, world)
@@ -77,7 +77,9 @@ def main() -> None:
     print(
         f"pinocchio {pin.__version__}, numpy {np.__version__}; {args.horizon:g} s runs, Ts = {TS * 1e3:g} ms,"
     )
-    print(f"best of {args.repeat}. floor = 4 ABA per substep + CRBA + NLE per sample, in a plain loop.")
+    print(
+        f"best of {args.repeat}. floor = 4 ABA per substep + 1 RNEA per sample (the CT law), in a plain loop."
+    )
     print()
     columns = ("h [ms]", 7), ("run [s]", 8), ("loop [s]", 9), ("floor [s]", 10), ("ratio", 6), ("max|e|", 9)
     header = f"{'robot':<18} " + " ".join(f"{label:>{width}}" for label, width in columns)
@@ -100,6 +102,7 @@ def main() -> None:
             )
     print()
     print("ratio = run / floor (run = the whole simulate() call, reference sampling included).")
+    print(f"kernel: {kernels.active()} (SMNN_PIN_KERNEL=numpy for the numpy path)")
     print("targets (issue 12): ratio <= 2 on UR5 at h = 1 ms and on the paper's arm at h = 0.1 ms.")
 
 

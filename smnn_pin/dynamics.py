@@ -18,6 +18,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from . import kernels
+
 #: Convention of every ABA call: Pinocchio's WORLD, the one ``abaInParallel`` uses
 #: (the two conventions differ by rounding, which chattering controllers amplify).
 ABA_CONVENTION = pin.Convention.WORLD
@@ -72,6 +74,7 @@ class BatchModel:
         self.min_columns = MIN_COLUMNS
         self._pool: Any = None
         self._zero_acc = np.zeros(model.nv)
+        self._kernel: Any = None
 
     def pool(self) -> Any:
         """The ``pin.ModelPool`` of the model, made on first use (the model must not change after)."""
@@ -84,18 +87,31 @@ class BatchModel:
         return max(1, min(self.threads, columns // self.min_columns))
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """M(q) by CRBA per member, (B, nv, nv)."""
+        """M(q) by CRBA per member, (B, nv, nv) (compiled for B > 1 when built, :mod:`smnn_pin.kernels`)."""
         crba, model, data = pin.crba, self.model, self.data
         if len(q) == 1:
             return crba(model, data, q[0])[None]
-        return np.array([crba(model, data, qi) for qi in q])
+        compiled = kernels.compiled()
+        if compiled is None:
+            return np.array([crba(model, data, qi) for qi in q])
+        if self._kernel is None or self._kernel.size != len(q):
+            self._kernel = compiled.Kernel([model] * len(q))
+        out = np.empty((len(q), model.nv, model.nv))
+        self._kernel.crba(np.ascontiguousarray(q, dtype=float), out, self.threads_for(len(q)))
+        return out
 
     def nle(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """V(q, q') q' + G(q) per member, (B, nv): RNEA with zero acceleration."""
         if len(q) == 1:
             return pin.rnea(self.model, self.data, q[0], v[0], self._zero_acc)[None]
+        return self.rnea(q, v, np.zeros(v.shape))
+
+    def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Inverse dynamics M(q) a + V(q, q') q' + G(q) per member, (B, nv), in one RNEA pass."""
+        if len(q) == 1:
+            return pin.rnea(self.model, self.data, q[0], v[0], a[0])[None]
         out = np.empty(v.shape)
-        pin.rneaInParallel(self.threads_for(len(out)), self.pool(), q.T, v.T, np.zeros(v.shape).T, out.T)
+        pin.rneaInParallel(self.threads_for(len(out)), self.pool(), q.T, v.T, a.T, out.T)
         return out
 
     def gravity(self, q: np.ndarray) -> np.ndarray:

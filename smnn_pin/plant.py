@@ -21,6 +21,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 import pinocchio as pin
 
+from . import kernels
 from .checks import as_joint_vector, positive_joint_vector
 from .dynamics import ABA_CONVENTION, MIN_COLUMNS, BatchModel, ModelPools, model_key
 from .exceptions import ConfigurationError, ShapeError
@@ -311,12 +312,35 @@ class PlantBatch:
         self._single = (
             BatchModel(self.plants[0].robot.model, self.plants[0].robot.data) if self.size else None
         )
+        self._kernel: Any = None
+        self._kernel_grid: tuple[int, float] | None = None
+        self._compiled = kernels.compiled()
+        self._nthreads = self._threads_for(self.size)
 
     def reset(self) -> None:
-        """Every plant back to its start (initial payload, no event applied)."""
+        """Every plant back to its start (initial payload, no event applied); choose the kernel.
+
+        The implementation (:mod:`smnn_pin.kernels`) is chosen here, once per run.
+        """
         for plant in self.plants:
             plant.reset()
         self._groups = None
+        self._compiled = kernels.compiled()
+
+    @property
+    def kernel(self) -> str:
+        """``"compiled"`` or ``"numpy"``: the implementation :meth:`advance` runs."""
+        return "numpy" if self._compiled is None else "compiled"
+
+    def _compiled_kernel(self) -> Any:
+        """The compiled kernel of these members (their models by reference), made on first use."""
+        if self._kernel is None:
+            kern = self._compiled.Kernel([p.robot.model for p in self.plants])  # type: ignore[union-attr]
+            kern.set_external(
+                self.friction.viscous, self.friction.coulomb, self.amp, self.omega, self.t_on, self.any_fric
+            )
+            self._kernel = kern
+        return self._kernel
 
     def keep(self, mask: np.ndarray) -> None:
         """Keep only the members where ``mask`` (B,) is True."""
@@ -411,6 +435,12 @@ class PlantBatch:
         without the batch's indexing.
         """
         dist = t0 + n_sub * h > self.first_on  # some member's disturbance may act in this period
+        if self._compiled is not None:  # the same RK4 in C++ (new arrays; the inputs are kept)
+            kernel = self._kernel if self._kernel is not None else self._compiled_kernel()
+            if self._kernel_grid != (n_sub, h):
+                kernel.configure(n_sub, h, self.euclidean, self._nthreads)
+                self._kernel_grid = (n_sub, h)
+            return kernel.step(q, v, tau, t0, dist)  # type: ignore[no-any-return]
         if self.size == 1:
             q1, v1 = self._rk4(self._acc_one(tau[0], dist), t0, q[0], v[0], n_sub, h, self._integ_one)
             return q1[None], v1[None]

@@ -227,18 +227,32 @@ class Reference:
         u0 = self.command(tk.ravel()).reshape(n_samples, n_sub, nv)
         uh = self.command((tk + 0.5 * substep).ravel()).reshape(n_samples, n_sub, nv)
         u1 = self.command((tk + substep).ravel()).reshape(n_samples, n_sub, nv)
-        forcing = (
-            np.einsum("ji,kjn->kin", w0, u0)
-            + np.einsum("ji,kjn->kin", w1, uh)
-            + np.einsum("ji,kjn->kin", w2, u1)
-        )  # (N, 2, nv)
-        x = np.zeros((n_samples + 1, 2, nv))
-        x[0, 0] = qd[0]
-        for k in range(n_samples):
-            x[k + 1] = pn @ x[k] + forcing[k]
-        qm, dqm = x[:, 0], x[:, 1]
+        x = np.empty((2, n_samples + 1, nv))  # (q_m, q_m') at every sample
+        x[0, 0], x[1, 0] = qd[0], 0.0
+        for i in range(2):  # forcing_k = sum_j P^(n-1-j) (g0 u_j + g1 u_j+1/2 + g2 u_j+1)
+            f = x[i, 1:]
+            f[...] = 0.0
+            for j in range(n_sub):
+                f += w0[j, i] * u0[:, j] + w1[j, i] * uh[:, j] + w2[j, i] * u1[:, j]
+        # x_{k+1} = P^n x_k + forcing_k as a parallel prefix (Hillis-Steele) scan over k: after
+        # the pass with stride d, x_k sums P^(n (k-j)) x_j(start) over the 2d last j. log2(N)
+        # vectorised passes instead of N small matrix products; the filter is stable
+        # (|eig P| < 1), so the other order of the sums moves the result only by rounding.
+        stride, pd = 1, pn
+        d0, d1, tmp = np.empty((3, n_samples, nv))
+        while stride <= n_samples:
+            m = n_samples + 1 - stride
+            x0, x1 = x[0, :m], x[1, :m]
+            np.multiply(x0, pd[0, 0], out=d0[:m])
+            d0[:m] += np.multiply(x1, pd[0, 1], out=tmp[:m])
+            np.multiply(x0, pd[1, 0], out=d1[:m])
+            d1[:m] += np.multiply(x1, pd[1, 1], out=tmp[:m])
+            x[0, stride:] += d0[:m]
+            x[1, stride:] += d1[:m]
+            stride, pd = 2 * stride, pd @ pd
+        qm, dqm = x[0], x[1]
         ddqm = self.wn**2 * (qd - qm) - 2.0 * self.wn * dqm
-        return RefTrajectory(t, qd, qm.copy(), dqm.copy(), ddqm)
+        return RefTrajectory(t, qd, qm, dqm, ddqm)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form, for result files."""

@@ -22,6 +22,7 @@ from typing import Any, Collection, Protocol, Sequence
 
 import numpy as np
 
+from . import kernels
 from .controllers.base import Controller
 from .exceptions import ConfigurationError, ShapeError, SimulationDiverged
 from .plant import Plant, PlantBatch
@@ -215,6 +216,9 @@ class Lockstep:
         #: Rows of the records the active members write (a slice while nobody has diverged).
         self.rows: slice | np.ndarray = slice(None) if act.size == self.B else act
         self.one_trajectory = self.refs[0].shape[1] == 1
+        if self.one_trajectory and not hasattr(self, "_samples"):
+            # Every member follows one trajectory: its samples, made once ((1, nv) views).
+            self._samples = [RefSample(*rows) for rows in zip(*self.refs)]
         self.a_ref = self.ref_idx[act]
         self.one_ref = bool(np.all(self.a_ref == self.a_ref[0])) if act.size else True
 
@@ -240,7 +244,7 @@ class Lockstep:
 
     def _sample(self, k: int) -> RefSample:
         if self.one_trajectory:
-            return RefSample(self.refs[0][k], self.refs[1][k], self.refs[2][k], self.refs[3][k])
+            return self._samples[k]
         if self.one_ref:
             r = self.a_ref[0]
             return RefSample(*(arr[k, r : r + 1] for arr in self.refs))
@@ -311,7 +315,10 @@ class Lockstep:
                     self.q_log[k, rows] = q
                     self.v_log[k, rows] = v
                 if plants.euclidean:
-                    self.e_log[k, rows] = ref.qm - q
+                    if act.size == self.B:
+                        np.subtract(ref.qm, q, out=self.e_log[k])
+                    else:
+                        self.e_log[k, rows] = ref.qm - q
                 else:
                     ctrl0 = self.groups[0][0]
                     self.e_log[k, rows] = ctrl0.tracking_error(q, v, ref)[0]
@@ -419,6 +426,7 @@ def simulate(
         "substep": substep,
         "divergence_limit": divergence_limit,
         "versions": _versions(),
+        "kernel": kernels.active(),
     }
     if extra_config:
         config.update(extra_config)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from smnn_pin import batch as batch_mod
+from smnn_pin import kernels
 from smnn_pin.batch import RobotCache, simulate_batch, unbatchable_reason
 from smnn_pin.exceptions import ConfigurationError
 from smnn_pin.metrics import compute_metrics
@@ -105,7 +106,8 @@ def test_members_with_different_payloads_get_their_own_model_pool(monkeypatch):
         return original(self, key, model)
 
     monkeypatch.setattr(batch_mod._Pools, "pool", spy)
-    simulate_batch([MEMBERS[1], MEMBERS[2], MEMBERS[3]], threads=1)
+    with kernels.use("numpy"):  # the compiled plant reads each member's own model, no pool
+        simulate_batch([MEMBERS[1], MEMBERS[2], MEMBERS[3]], threads=1)
     # before 0.3 s one model; after it 1 kg, 2.5 kg, and the unchanged one (0 kg)
     assert len(set(keys)) == 3
 

@@ -188,6 +188,7 @@ def _run(builts: Sequence[Built], threads: int, limit: float, record: str) -> li
                 "substep": h,
                 "divergence_limit": limit,
                 "versions": _versions(),
+                "kernel": plants.kernel,
                 "scenario": sc.to_dict(),
                 "rules": built.rules,
                 "case": sc.case,

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from ..checks import positive_joint_vector
-from ..dynamics import BatchModel, matvec
+from ..dynamics import BatchModel
 from ..references import RefSample
 from ..robot import Robot
 from .base import Controller
@@ -25,10 +25,13 @@ def computed_torque(
 ) -> np.ndarray:
     """Eq. 34 over the member axis: Mbar(q) (q_m'' + kd e' + kp e) + Vbar(q, q') q' + Gbar(q), (B, nv).
 
-    The one implementation of the law: :class:`ComputedTorque` and the practical SMNN's
-    saturation fallback both call it (kd = 2 lam, kp = lam^2).
+    The one implementation of the law: :class:`ComputedTorque`, SMC and the practical SMNN's
+    saturation fallback call it (kd = 2 lam, kp = lam^2). Eq. 34 is inverse dynamics at the
+    acceleration a = q_m'' + kd e' + kp e, so it is one RNEA pass of the nominal model
+    (Mbar a + Vbar q' + Gbar without forming Mbar: the same torque to rounding, and
+    one Pinocchio call instead of CRBA, a matrix product and a second RNEA).
     """
-    return matvec(dynamics.mass_matrix(q), ddqm + kd * de + kp * e) + dynamics.nle(q, v)
+    return dynamics.rnea(q, v, ddqm + kd * de + kp * e)
 
 
 class ComputedTorque(Controller):

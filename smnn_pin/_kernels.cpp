@@ -1,0 +1,440 @@
+// smnn_pin._kernels: the per-sample hot loops in C++, against the pin wheel's own Pinocchio.
+//
+// What the Python API of Pinocchio cannot do without one Python call per RK4 stage or per member:
+//   * Kernel.advance: n_sub classical RK4 steps of B plants with the torque held (ZOH), friction
+//     F = b q' + c sgn(q') and disturbance TL = a sin(w t) (switched on at t_on), ABA in Pinocchio's
+//     WORLD convention; Euclidean robots (one multiply-add per stage, the numpy path's order of
+//     operations) and robots with continuous joints (stages through pinocchio::integrate).
+//   * Kernel.crba: M(q) of B members, symmetric (what pin.crba returns).
+// Each member has its own model pointer (the pin.Model objects stay owned by Python) and its own
+// Data; members are independent, so a member's numbers do not depend on the batch it is in.
+// The numpy implementation in smnn_pin/plant.py and smnn_pin/dynamics.py is the reference; see
+// smnn_pin/kernels.py for how one is chosen. Built with -ffp-contract=off: no fused multiply-add,
+// every elementwise operation rounds as numpy's does.
+
+#include <Python.h>
+
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
+
+#include <boost/python.hpp>
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
+
+namespace bp = boost::python;
+using Model = pinocchio::Model;
+using Data = pinocchio::Data;
+using Vec = Eigen::VectorXd;
+using VecMap = Eigen::Map<Vec>;
+using CVecMap = Eigen::Map<const Vec>;
+
+namespace
+{
+
+  // A C-contiguous float64 numpy array (or any buffer) with the expected shape.
+  class Buffer
+  {
+  public:
+    Buffer(const bp::object & obj, const char * name, std::vector<Py_ssize_t> shape, bool writable)
+    {
+      int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+      if (PyObject_GetBuffer(obj.ptr(), &view_, flags) != 0)
+      {
+        PyErr_Clear();
+        throw std::invalid_argument(
+          std::string(name) + ": expected a C-contiguous" + (writable ? " writable" : "")
+          + " float64 array");
+      }
+      ok_ = true;
+      if (view_.format == nullptr || std::string(view_.format) != "d")
+        throw std::invalid_argument(std::string(name) + ": expected float64");
+      if (view_.ndim != static_cast<int>(shape.size()))
+        throw std::invalid_argument(std::string(name) + ": wrong number of dimensions");
+      for (std::size_t i = 0; i < shape.size(); ++i)
+        if (view_.shape[i] != shape[i])
+          throw std::invalid_argument(std::string(name) + ": wrong shape");
+    }
+    ~Buffer()
+    {
+      if (ok_)
+        PyBuffer_Release(&view_);
+    }
+    Buffer(const Buffer &) = delete;
+    Buffer & operator=(const Buffer &) = delete;
+    double * data() const
+    {
+      return static_cast<double *>(view_.buf);
+    }
+
+  private:
+    Py_buffer view_{};
+    bool ok_ = false;
+  };
+
+  // One member's scratch vectors, allocated once.
+  struct Work
+  {
+    Vec q[4], v[4], a[4], tau_eff, dv, qs;
+    Work(int nq, int nv)
+    : tau_eff(nv)
+    , dv(nv)
+    , qs(nq)
+    {
+      for (int s = 0; s < 4; ++s)
+      {
+        q[s].resize(nq);
+        v[s].resize(nv);
+        a[s].resize(nv);
+      }
+    }
+  };
+
+  class Kernel
+  {
+  public:
+    explicit Kernel(const bp::list & models)
+    : owners_(models)
+    {
+      const long b = bp::len(models);
+      if (b < 1)
+        throw std::invalid_argument("Kernel: needs at least one model");
+      for (long i = 0; i < b; ++i)
+      {
+        const Model & m = bp::extract<const Model &>(models[i]);
+        models_.push_back(&m);
+      }
+      nq_ = models_[0]->nq;
+      nv_ = models_[0]->nv;
+      for (const Model * m : models_)
+      {
+        if (m->nq != nq_ || m->nv != nv_)
+          throw std::invalid_argument("Kernel: members of different sizes");
+        datas_.emplace_back(*m);
+        work_.emplace_back(nq_, nv_);
+      }
+      visc_.assign(b * nv_, 0.0);
+      coul_.assign(b * nv_, 0.0);
+      amp_.assign(b * nv_, 0.0);
+      omega_.assign(b, 0.0);
+      t_on_.assign(b, HUGE_VAL);
+    }
+
+    int size() const
+    {
+      return static_cast<int>(models_.size());
+    }
+
+    // The members' friction b, c (B, nv) (any_fric: some member has friction) and disturbance
+    // amplitude (B, nv), omega, t_on (B,); copied. Until set: none.
+    void set_external(
+      bp::object visc_obj,
+      bp::object coul_obj,
+      bp::object amp_obj,
+      bp::object omega_obj,
+      bp::object t_on_obj,
+      bool any_fric)
+    {
+      const Py_ssize_t B = size(), nv = nv_;
+      Buffer visc(visc_obj, "viscous", {B, nv}, false), coul(coul_obj, "coulomb", {B, nv}, false);
+      Buffer amp(amp_obj, "amplitude", {B, nv}, false);
+      Buffer omega(omega_obj, "omega", {B}, false), t_on(t_on_obj, "t_on", {B}, false);
+      visc_.assign(visc.data(), visc.data() + B * nv);
+      coul_.assign(coul.data(), coul.data() + B * nv);
+      amp_.assign(amp.data(), amp.data() + B * nv);
+      omega_.assign(omega.data(), omega.data() + B);
+      t_on_.assign(t_on.data(), t_on.data() + B);
+      any_fric_ = any_fric;
+    }
+
+    // The RK4 of every member on raw C-contiguous (B, nq), (B, nv) buffers, q and v in place.
+    void advance_raw(
+      double * q,
+      double * v,
+      const double * tau,
+      double t0,
+      int n_sub,
+      double h,
+      bool dist,
+      bool euclidean,
+      int threads)
+    {
+      const Py_ssize_t B = size(), nq = nq_, nv = nv_;
+      std::string error;
+      Py_BEGIN_ALLOW_THREADS;
+#pragma omp parallel for schedule(static) num_threads(threads > 1 ? threads : 1)
+      for (Py_ssize_t i = 0; i < B; ++i)
+      {
+        try
+        {
+          Member m{
+            *models_[i],
+            datas_[i],
+            work_[i],
+            CVecMap(tau + i * nv, nv),
+            CVecMap(visc_.data() + i * nv, nv),
+            CVecMap(coul_.data() + i * nv, nv),
+            CVecMap(amp_.data() + i * nv, nv),
+            omega_[i],
+            t_on_[i],
+            any_fric_,
+            dist};
+          VecMap qi(q + i * nq, nq), vi(v + i * nv, nv);
+          if (euclidean)
+            m.rk4(qi, vi, t0, n_sub, h);
+          else
+            m.rk4_lie(qi, vi, t0, n_sub, h);
+        }
+        catch (const std::exception & exc)
+        {
+#pragma omp critical
+          error = exc.what();
+        }
+      }
+      Py_END_ALLOW_THREADS;
+      if (!error.empty())
+        throw std::runtime_error(error);
+    }
+
+    // What stays fixed during a run: RK4 substeps per sample and their size, the integrator
+    // (Euclidean or on the manifold), threads.
+    void configure(int n_sub, double h, bool euclidean, int threads)
+    {
+      if (n_sub < 1 || !(h > 0))
+        throw std::invalid_argument("configure: n_sub >= 1 and h > 0 required");
+      n_sub_ = n_sub;
+      h_ = h;
+      euclidean_ = euclidean;
+      threads_ = threads;
+    }
+
+    // advance() with the configured n_sub, h, integrator and threads, on fresh copies of q and
+    // v: returns (q, v) at t0 + n_sub h (the inputs are not modified).
+    bp::tuple step(bp::object q_obj, bp::object v_obj, bp::object tau_obj, double t0, bool dist)
+    {
+      if (n_sub_ < 1)
+        throw std::invalid_argument("step: configure() first");
+      const npy_intp B = size();
+      // Any float array-like is taken (converted to C-contiguous float64 when it is not already);
+      // the outputs are new arrays holding copies of q and v advanced in place.
+      auto as_array = [B](const bp::object & obj, npy_intp n, const char * name, bool copy) {
+        int flags = NPY_ARRAY_C_CONTIGUOUS | NPY_ARRAY_ALIGNED | (copy ? NPY_ARRAY_ENSURECOPY : 0);
+        PyObject * arr = PyArray_FROMANY(obj.ptr(), NPY_DOUBLE, 2, 2, flags);
+        if (arr == nullptr)
+          bp::throw_error_already_set();
+        bp::object out{bp::handle<>(arr)};
+        auto * a = reinterpret_cast<PyArrayObject *>(arr);
+        if (PyArray_DIM(a, 0) != B || PyArray_DIM(a, 1) != n)
+          throw std::invalid_argument(std::string(name) + ": wrong shape");
+        return out;
+      };
+      bp::object q = as_array(q_obj, nq_, "q", true), v = as_array(v_obj, nv_, "v", true);
+      bp::object tau = as_array(tau_obj, nv_, "tau", false);
+      auto data = [](const bp::object & o) {
+        return static_cast<double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(o.ptr())));
+      };
+      advance_raw(data(q), data(v), data(tau), t0, n_sub_, h_, dist, euclidean_, threads_);
+      return bp::make_tuple(q, v);
+    }
+
+    // M(q) (B, nv, nv) by CRBA (LOCAL convention, as pin.crba), made symmetric, into out.
+    void crba(bp::object q_obj, bp::object out_obj, int threads)
+    {
+      const Py_ssize_t B = size(), nq = nq_, nv = nv_;
+      Buffer q(q_obj, "q", {B, nq}, false), out(out_obj, "out", {B, nv, nv}, true);
+      Py_BEGIN_ALLOW_THREADS;
+#pragma omp parallel for schedule(static) num_threads(threads > 1 ? threads : 1)
+      for (Py_ssize_t i = 0; i < B; ++i)
+      {
+        Data & d = datas_[i];
+        d.M.fill(0.0);
+        pinocchio::crba(*models_[i], d, CVecMap(q.data() + i * nq, nq), pinocchio::Convention::LOCAL);
+        d.M.triangularView<Eigen::StrictlyLower>() =
+          d.M.transpose().triangularView<Eigen::StrictlyLower>();
+        // Row-major (numpy) output: M is symmetric, so its column-major storage is the same.
+        Eigen::Map<Eigen::MatrixXd>(out.data() + i * nv * nv, nv, nv) = d.M;
+      }
+      Py_END_ALLOW_THREADS;
+    }
+
+  private:
+    struct Member
+    {
+      const Model & model;
+      Data & data;
+      Work & w;
+      CVecMap tau, visc, coul, amp;
+      double omega, t_on;
+      bool fric, dist;
+
+      // q'' = ABA(q, v, tau - F(v) - TL(t)), the numpy path's operations in its order.
+      void acc(double t, const Vec & q, const Vec & v, Vec & a, Vec & tau_eff) const
+      {
+        const long n = v.size();
+        const bool on = dist && t >= t_on;
+        if (!fric && !on)
+        {
+          a = pinocchio::aba(model, data, q, v, tau, pinocchio::Convention::WORLD);
+          return;
+        }
+        const double s = on ? std::sin(omega * t) : 0.0;
+        for (long j = 0; j < n; ++j)
+        {
+          double ext;
+          if (fric)
+          {
+            const double vj = v[j];
+            const double sg = vj > 0 ? 1.0 : (vj < 0 ? -1.0 : (vj == 0 ? 0.0 : vj));
+            ext = visc[j] * vj + coul[j] * sg;
+            if (on)
+              ext = ext + amp[j] * s;
+          }
+          else
+            ext = amp[j] * s;
+          tau_eff[j] = tau[j] - ext;
+        }
+        a = pinocchio::aba(model, data, q, v, tau_eff, pinocchio::Convention::WORLD);
+      }
+
+      // Classical RK4 on X = (q, v): X_s = X + c_s h K_{s-1}; X+ = X + h/6 (K1 + 2 (K2 + K3) + K4).
+      void rk4(VecMap & q, VecMap & v, double t0, int n_sub, double h) const
+      {
+        const long n = v.size();
+        const double h2 = 0.5 * h, h6 = h / 6.0;
+        Vec *sq = w.q, *sv = w.v, *sa = w.a;
+        sq[0] = q;
+        sv[0] = v;
+        for (int j = 0; j < n_sub; ++j)
+        {
+          const double t = t0 + j * h;
+          acc(t, sq[0], sv[0], sa[0], w.tau_eff);
+          for (long i = 0; i < n; ++i)
+          {
+            sq[1][i] = sq[0][i] + sv[0][i] * h2;
+            sv[1][i] = sv[0][i] + sa[0][i] * h2;
+          }
+          acc(t + h2, sq[1], sv[1], sa[1], w.tau_eff);
+          for (long i = 0; i < n; ++i)
+          {
+            sq[2][i] = sq[0][i] + sv[1][i] * h2;
+            sv[2][i] = sv[0][i] + sa[1][i] * h2;
+          }
+          acc(t + h2, sq[2], sv[2], sa[2], w.tau_eff);
+          for (long i = 0; i < n; ++i)
+          {
+            sq[3][i] = sq[0][i] + sv[2][i] * h;
+            sv[3][i] = sv[0][i] + sa[2][i] * h;
+          }
+          acc(t + h, sq[3], sv[3], sa[3], w.tau_eff);
+          for (long i = 0; i < n; ++i)
+          {
+            double dq = sv[1][i] + sv[2][i];
+            dq *= 2.0;
+            dq += sv[0][i];
+            dq += sv[3][i];
+            dq *= h6;
+            double dv = sa[1][i] + sa[2][i];
+            dv *= 2.0;
+            dv += sa[0][i];
+            dv += sa[3][i];
+            dv *= h6;
+            sq[0][i] += dq;
+            sv[0][i] += dv;
+          }
+        }
+        q = sq[0];
+        v = sv[0];
+      }
+
+      // RK4 on the configuration manifold: stages through pinocchio::integrate (smnn_pin's _rk4_lie).
+      void rk4_lie(VecMap & q_out, VecMap & v_out, double t0, int n_sub, double h) const
+      {
+        const long n = v_out.size();
+        const double h2 = 0.5 * h;
+        Vec q = q_out, v = v_out, a1(n), a2(n), a3(n), a4(n), v2(n), v3(n), v4(n), qs(q.size()),
+            dv(n), tau_eff(n);
+        for (int j = 0; j < n_sub; ++j)
+        {
+          const double t = t0 + j * h;
+          acc(t, q, v, a1, tau_eff);
+          for (long i = 0; i < n; ++i)
+          {
+            v2[i] = v[i] + h2 * a1[i];
+            dv[i] = h2 * v[i];
+          }
+          pinocchio::integrate(model, q, dv, qs);
+          acc(t + h2, qs, v2, a2, tau_eff);
+          for (long i = 0; i < n; ++i)
+          {
+            v3[i] = v[i] + h2 * a2[i];
+            dv[i] = h2 * v2[i];
+          }
+          pinocchio::integrate(model, q, dv, qs);
+          acc(t + h2, qs, v3, a3, tau_eff);
+          for (long i = 0; i < n; ++i)
+          {
+            v4[i] = v[i] + h * a3[i];
+            dv[i] = h * v3[i];
+          }
+          pinocchio::integrate(model, q, dv, qs);
+          acc(t + h, qs, v4, a4, tau_eff);
+          const double h6 = h / 6.0;
+          for (long i = 0; i < n; ++i)
+            dv[i] = h6 * ((v[i] + 2.0 * (v2[i] + v3[i])) + v4[i]);
+          pinocchio::integrate(model, q, dv, qs);
+          q = qs;
+          for (long i = 0; i < n; ++i)
+            v[i] = v[i] + h6 * ((a1[i] + 2.0 * (a2[i] + a3[i])) + a4[i]);
+        }
+        q_out = q;
+        v_out = v;
+      }
+    };
+
+    bp::list owners_;
+    std::vector<const Model *> models_;
+    std::vector<Data> datas_;
+    std::vector<Work> work_;
+    std::vector<double> visc_, coul_, amp_, omega_, t_on_;
+    bool any_fric_ = false, euclidean_ = true;
+    int nq_ = 0, nv_ = 0, n_sub_ = 0, threads_ = 1;
+    double h_ = 0.0;
+  };
+
+  void translate_invalid(const std::invalid_argument & exc)
+  {
+    PyErr_SetString(PyExc_ValueError, exc.what());
+  }
+  void translate_runtime(const std::runtime_error & exc)
+  {
+    PyErr_SetString(PyExc_RuntimeError, exc.what());
+  }
+
+} // namespace
+
+static void * init_numpy()
+{
+  import_array();
+  return nullptr;
+}
+
+BOOST_PYTHON_MODULE(_kernels)
+{
+  init_numpy();
+  bp::register_exception_translator<std::invalid_argument>(&translate_invalid);
+  bp::register_exception_translator<std::runtime_error>(&translate_runtime);
+  bp::class_<Kernel, boost::noncopyable>(
+    "Kernel", "RK4 + ABA and CRBA of B members, each with its own pin.Model (kept alive) and Data.",
+    bp::init<bp::list>(bp::args("self", "models")))
+    .add_property("size", &Kernel::size)
+    .def("set_external", &Kernel::set_external)
+    .def("configure", &Kernel::configure)
+    .def("step", &Kernel::step)
+    .def("crba", &Kernel::crba);
+}

@@ -1,0 +1,105 @@
+"""Which implementation runs the per-sample hot loops: the compiled kernels or numpy.
+
+The plant's RK4 substeps (ABA per stage, friction, disturbance) and the nominal
+model's batched CRBA have two implementations of the same operations in the same
+order:
+
+* ``compiled``: :mod:`smnn_pin._kernels`, a small C++ extension (Boost.Python, the
+  binding stack of the ``pin`` wheel itself) built at install against the wheel's
+  Pinocchio; one call per controller sample instead of one per RK4 stage.
+* ``numpy``: the Python reference (:class:`~smnn_pin.plant.PlantBatch`'s RK4 with
+  ``pin.aba`` / ``pin.abaInParallel``, ``pin.crba`` per member).
+
+They agree to rounding (the tests hold them to 1e-12 of the state; on the machines
+measured they agree bit for bit). The environment variable ``SMNN_PIN_KERNEL``
+chooses: ``auto`` (default: compiled when built, else numpy with a warning),
+``compiled`` (an error if it was not built) or ``numpy``. Every result file
+records the one that ran (``config["kernel"]``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import warnings
+from types import ModuleType
+from typing import Iterator
+
+from .exceptions import ConfigurationError
+
+CHOICES = ("auto", "compiled", "numpy")
+ENV = "SMNN_PIN_KERNEL"
+
+_forced: str | None = None
+_warned = False
+
+
+def _load() -> tuple[ModuleType | None, str]:
+    try:
+        from . import _kernels  # type: ignore[attr-defined]
+    except ImportError as exc:  # not built (or built against another pin)
+        return None, str(exc)
+    return _kernels, ""
+
+
+_MODULE, _LOAD_ERROR = _load()
+
+
+def requested() -> str:
+    """The requested kernel: :func:`use`'s, else ``$SMNN_PIN_KERNEL``, else ``auto``.
+
+    Raises:
+        ConfigurationError: ``$SMNN_PIN_KERNEL`` is not one of :data:`CHOICES`.
+    """
+    choice = _forced if _forced is not None else os.environ.get(ENV, "auto").strip().lower() or "auto"
+    if choice not in CHOICES:
+        raise ConfigurationError(f"{ENV} must be one of {', '.join(CHOICES)}; got {choice!r}")
+    return choice
+
+
+def compiled() -> ModuleType | None:
+    """The compiled module if it is to be used now, else None (the numpy path).
+
+    Raises:
+        ConfigurationError: ``compiled`` requested but the extension is not built.
+    """
+    global _warned
+    choice = requested()
+    if choice == "numpy":
+        return None
+    if _MODULE is None:
+        if choice == "compiled":
+            raise ConfigurationError(
+                f"{ENV}=compiled, but smnn_pin's compiled kernels are not built ({_LOAD_ERROR}); "
+                "reinstall with `make` (pip install --no-build-isolation -e .)"
+            )
+        if not _warned:
+            warnings.warn(
+                f"smnn_pin's compiled kernels are not built ({_LOAD_ERROR}); using the numpy path "
+                f"(same numbers, 2-4x slower). Set {ENV}=numpy to choose it explicitly.",
+                stacklevel=2,
+            )
+            _warned = True
+        return None
+    return _MODULE
+
+
+def active() -> str:
+    """``"compiled"`` or ``"numpy"``: what runs now (for result files)."""
+    return "numpy" if compiled() is None else "compiled"
+
+
+@contextlib.contextmanager
+def use(choice: str) -> Iterator[None]:
+    """Run a block with the kernel ``choice`` (one of :data:`CHOICES`), e.g. in tests.
+
+    Objects built inside the block keep the implementation they chose.
+    """
+    global _forced
+    if choice not in CHOICES:
+        raise ConfigurationError(f"kernel must be one of {', '.join(CHOICES)}; got {choice!r}")
+    before, _forced = _forced, choice
+    try:
+        yield
+    finally:
+        _forced = before

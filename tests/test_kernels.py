@@ -1,0 +1,147 @@
+"""The compiled kernels (smnn_pin._kernels) and the numpy path compute the same loop.
+
+Both implementations run in this process and are compared with each other (never
+with stored numbers). Tolerance 1e-12 of the signal's scale: the two run the same
+floating-point operations in the same order on the same Pinocchio library, so
+they are expected to agree bit for bit; the margin covers only a sin() that may
+round differently in numpy and in libm (the disturbance), on a non-chaotic
+computed-torque loop whose error does not grow.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from smnn_pin import kernels
+from smnn_pin.dynamics import BatchModel
+from smnn_pin.exceptions import ConfigurationError
+from smnn_pin.plant import Disturbance, Friction, Plant, PlantBatch
+from smnn_pin.robot import Payload, load_robot
+from smnn_pin.scenario import Scenario, run
+
+
+def test_the_compiled_kernels_are_built():
+    """`make` builds them; every other test here needs them (no silent skip)."""
+    assert kernels._MODULE is not None, kernels._LOAD_ERROR
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> None:
+    scale = max(float(np.abs(a).max()), 1.0)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * scale)
+
+
+CASES = {
+    # friction (Case 2), payload at 0.1 s, disturbance at 0.2 s, RK4 h = 0.1 ms
+    "paper-arm": dict(controller="ct", case=2, horizon=0.4, payload_time=0.1, disturbance_time=0.2),
+    # 6 joints at the URDF torque limits, h = 1 ms
+    "ur5-limits": dict(robot="ur5", controller="ct", horizon=0.3, substep=1e-3, torque_limit="urdf"),
+    # continuous joints: RK4 on the manifold
+    "continuous": dict(
+        robot="double_pendulum_continuous", controller="ct", case=2, horizon=0.3, substep=1e-3
+    ),
+    # the adaptive law over a short horizon (before its chaos shows)
+    "smnn": dict(controller="smnn", case=2, horizon=0.2, seed=3),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_compiled_and_numpy_runs_agree(name):
+    sc = Scenario(**CASES[name])
+    with kernels.use("compiled"):
+        fast = run(sc)
+    with kernels.use("numpy"):
+        slow = run(sc)
+    assert fast.config["kernel"] == "compiled" and slow.config["kernel"] == "numpy"
+    for field in ("q", "v", "tau", "e"):
+        _close(getattr(fast, field), getattr(slow, field))
+    assert np.abs(fast.v).max() > 0.1  # the arm moved
+
+
+@pytest.mark.parametrize("euclidean", [True, False])
+def test_compiled_batch_advance_is_the_numpy_advance_per_member(euclidean):
+    """Five plants with different friction, disturbances and payloads, one call, both paths."""
+    robot = load_robot("two_link_wai2003" if euclidean else "double_pendulum_continuous")
+    nv = robot.nv
+    plants = []
+    for i in range(5):
+        r = robot.copy()
+        if i % 2:
+            r.set_payload(Payload(0.5 * i, r.end_effector))
+        plants.append(
+            Plant(
+                r,
+                friction=Friction.create(nv, 2.0 * i, 0.1 * i) if i % 3 else None,
+                disturbance=Disturbance.create(nv, 1.0 + i, omega=3.0 + i, t_on=0.0005 * i)
+                if i != 2
+                else None,
+            )
+        )
+    rng = np.random.default_rng(0)
+    q = np.array(
+        [pin.randomConfiguration(robot.model, -np.ones(robot.nq), np.ones(robot.nq)) for _ in range(5)]
+    )
+    v, tau = rng.normal(size=(5, nv)), rng.normal(size=(5, nv)) * 5
+    with kernels.use("compiled"):
+        fast = PlantBatch(plants).advance(0.0, q, v, tau, 10, 1e-4)
+    with kernels.use("numpy"):
+        slow = PlantBatch(plants).advance(0.0, q, v, tau, 10, 1e-4)
+    for a, b in zip(fast, slow):
+        _close(a, b)
+    assert np.abs(fast[1] - v).max() > 1e-4  # it moved
+    single = [plants[i].batch_of_one() for i in range(5)]
+    with kernels.use("compiled"):
+        for i, pb in enumerate(single):
+            pb.reset()
+            qi, vi = pb.advance(0.0, q[i : i + 1], v[i : i + 1], tau[i : i + 1], 10, 1e-4)
+            assert np.array_equal(qi[0], fast[0][i]) and np.array_equal(vi[0], fast[1][i])
+
+
+def test_compiled_mass_matrices_are_pinocchios():
+    robot = load_robot("ur5")
+    q = np.array([pin.randomConfiguration(robot.model) for _ in range(7)])
+    with kernels.use("compiled"):
+        m = BatchModel(robot.model).mass_matrix(q)
+    for qi, mi in zip(q, m):
+        want = pin.crba(robot.model, robot.data, qi)
+        _close(mi, want)
+        assert np.array_equal(mi, mi.T)
+
+
+def test_the_kernel_rejects_bad_arrays_with_a_clear_error():
+    robot = load_robot("two_link_wai2003")
+    kern = kernels._MODULE.Kernel([robot.model])
+    kern.configure(1, 1e-3, True, 1)
+    with pytest.raises(ValueError, match="tau: wrong shape"):
+        kern.step(np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 3)), 0.0, False)
+    with pytest.raises(ValueError, match="q: wrong shape"):
+        kern.step(np.zeros((2, 2)), np.zeros((1, 2)), np.zeros((1, 2)), 0.0, False)
+    with pytest.raises(ValueError, match="configure"):
+        kern.configure(0, 1e-3, True, 1)
+    # non-contiguous and integer inputs are converted, not misread
+    q = np.zeros((1, 4))[:, ::2]
+    out_q, out_v = kern.step(q, np.zeros((1, 2), dtype=int), np.ones((1, 2)), 0.0, False)
+    assert out_q.shape == (1, 2) and np.all(np.isfinite(out_v)) and np.abs(out_v).max() > 0
+
+
+def test_kernel_choice_errors_and_warnings(monkeypatch):
+    monkeypatch.setenv(kernels.ENV, "fortran")
+    with pytest.raises(ConfigurationError, match="SMNN_PIN_KERNEL must be one of"):
+        kernels.compiled()
+    monkeypatch.setenv(kernels.ENV, "numpy")
+    assert kernels.active() == "numpy"
+    monkeypatch.setenv(kernels.ENV, "auto")
+    assert kernels.active() == "compiled"
+    # as if the extension had not been built
+    monkeypatch.setattr(kernels, "_MODULE", None)
+    monkeypatch.setattr(kernels, "_LOAD_ERROR", "No module named 'smnn_pin._kernels'")
+    monkeypatch.setattr(kernels, "_warned", False)
+    with pytest.warns(UserWarning, match="not built"):
+        assert kernels.active() == "numpy"
+    monkeypatch.setenv(kernels.ENV, "compiled")
+    with pytest.raises(ConfigurationError, match="not built"):
+        kernels.compiled()
+    with pytest.raises(ConfigurationError, match="kernel must be one of"):
+        with kernels.use("gpu"):
+            pass
