@@ -313,7 +313,7 @@ class PlantBatch:
             BatchModel(self.plants[0].robot.model, self.plants[0].robot.data) if self.size else None
         )
         self._kernel: Any = None
-        self._kernel_grid: tuple[int, float] | None = None
+        self._kernel_n, self._kernel_h = 0, 0.0
         self._compiled = kernels.compiled()
         self._nthreads = self._threads_for(self.size)
 
@@ -436,10 +436,11 @@ class PlantBatch:
         """
         dist = t0 + n_sub * h > self.first_on  # some member's disturbance may act in this period
         if self._compiled is not None:  # the same RK4 in C++ (new arrays; the inputs are kept)
-            kernel = self._kernel if self._kernel is not None else self._compiled_kernel()
-            if self._kernel_grid != (n_sub, h):
+            kernel = self._kernel
+            if kernel is None or self._kernel_n != n_sub or self._kernel_h != h:
+                kernel = self._compiled_kernel()
                 kernel.configure(n_sub, h, self.euclidean, self._nthreads)
-                self._kernel_grid = (n_sub, h)
+                self._kernel_n, self._kernel_h = n_sub, h
             return kernel.step(q, v, tau, t0, dist)  # type: ignore[no-any-return]
         if self.size == 1:
             q1, v1 = self._rk4(self._acc_one(tau[0], dist), t0, q[0], v[0], n_sub, h, self._integ_one)

@@ -283,6 +283,12 @@ class Lockstep:
         next_event = plants.next_event_time()
         state_limit2 = self.limit**2
         torque_limit2 = (self.limit * 1e3) ** 2
+        full, q_log, v_log, cmd_log = self.full, None, None, None
+        if full:
+            q_log, v_log, cmd_log = self.q_log, self.v_log, self.cmd_log
+        e_log, tau_log, logs = self.e_log, self.tau_log, self.logs
+        samples = self._samples if self.one_trajectory else None
+        vdot, subtract = np.vdot, np.subtract
         start = time.perf_counter()
         with np.errstate(all="ignore"):
             for k, t in enumerate(self.t_arr.tolist()):
@@ -301,7 +307,7 @@ class Lockstep:
                     rest = t_on[dist_pending]
                     next_dist = float(rest.min()) if rest.size else np.inf
                 q, v = self.q, self.v
-                if not np.vdot(q, q) + np.vdot(v, v) < state_limit2:
+                if not vdot(q, q) + vdot(v, v) < state_limit2:
                     qmax, vmax = np.abs(q).max(axis=1), np.abs(v).max(axis=1)
                     peak = np.where(vmax > qmax, vmax, qmax)  # max(|q|.max(), |v|.max()), Python semantics
                     if self._diverged(peak, "reached {:.3g}", k - 1, k, "state"):
@@ -310,40 +316,51 @@ class Lockstep:
                         plants = self.plants
                         q, v = self.q, self.v
                 act, rows = self.active, self.rows
-                ref = self._sample(k)
-                if self.full:
-                    self.q_log[k, rows] = q
-                    self.v_log[k, rows] = v
-                if plants.euclidean:
-                    if act.size == self.B:
-                        np.subtract(ref.qm, q, out=self.e_log[k])
+                every = act.size == self.B  # nobody has diverged: the records' rows are a slice
+                ref = samples[k] if samples is not None else self._sample(k)
+                if full:
+                    if every:
+                        q_log[k] = q  # type: ignore[index]
+                        v_log[k] = v  # type: ignore[index]
                     else:
-                        self.e_log[k, rows] = ref.qm - q
+                        q_log[k, rows] = q  # type: ignore[index]
+                        v_log[k, rows] = v  # type: ignore[index]
+                if plants.euclidean:
+                    if every:
+                        subtract(ref.qm, q, out=e_log[k])
+                    else:
+                        e_log[k, rows] = ref.qm - q
                 else:
                     ctrl0 = self.groups[0][0]
-                    self.e_log[k, rows] = ctrl0.tracking_error(q, v, ref)[0]
+                    e_log[k, rows] = ctrl0.tracking_error(q, v, ref)[0]
                 qs, vs = (q, v) if sensor is None else sensor.measure(t, q, v)
-                if len(self.groups) == 1:
-                    ctrl, ids = self.groups[0]
+                groups = self.groups
+                if len(groups) == 1:
+                    ctrl = groups[0][0]
                     tau_c = ctrl.compute(t, qs, vs, ref)
                     if names:
                         for name, val in ctrl.log_values(names).items():
                             if name in names:
-                                self.logs[name][k, rows] = val
+                                logs[name][k, rows] = val
                 else:
                     tau_c = np.empty((act.size, self.nv))
-                    for (ctrl, ids), pos in zip(self.groups, self.pos):
+                    for (ctrl, ids), pos in zip(groups, self.pos):
                         gref = ref if self.one_ref else RefSample(*(r[pos] for r in ref))
                         tau_c[pos] = ctrl.compute(t, qs[pos], vs[pos], gref)
                         if names:
                             for name, val in ctrl.log_values(names).items():
                                 if name in names:
-                                    self.logs[name][k, ids] = val
-                if self.full:
-                    self.cmd_log[k, rows] = tau_c
-                tau = plants.limit(tau_c)
-                self.tau_log[k, rows] = tau
-                if not np.vdot(tau, tau) < torque_limit2:
+                                    logs[name][k, ids] = val
+                tau = plants.limit(tau_c) if plants.any_limit else tau_c
+                if every:
+                    if full:
+                        cmd_log[k] = tau_c  # type: ignore[index]
+                    tau_log[k] = tau
+                else:
+                    if full:
+                        cmd_log[k, rows] = tau_c  # type: ignore[index]
+                    tau_log[k, rows] = tau
+                if not vdot(tau, tau) < torque_limit2:
                     peak = np.abs(tau).max(axis=1)
                     if self._diverged(peak, "reached {:.3g} N m", k, k, "torque"):
                         if not self.active.size:
