@@ -288,6 +288,10 @@ class Lockstep:
             q_log, v_log, cmd_log = self.q_log, self.v_log, self.cmd_log
         e_log, tau_log, logs = self.e_log, self.tau_log, self.logs
         samples = self._samples if self.one_trajectory else None
+        # With full records of a Euclidean robot, e = q_m - q is taken from q's record after the
+        # loop (the same subtraction); with no torque limit the applied torque is the command.
+        e_after = full and plants.euclidean and self.one_trajectory
+        cmd_after = full and not plants.any_limit
         vdot, subtract = np.vdot, np.subtract
         start = time.perf_counter()
         with np.errstate(all="ignore"):
@@ -325,7 +329,9 @@ class Lockstep:
                     else:
                         q_log[k, rows] = q  # type: ignore[index]
                         v_log[k, rows] = v  # type: ignore[index]
-                if plants.euclidean:
+                if e_after:
+                    pass
+                elif plants.euclidean:
                     if every:
                         subtract(ref.qm, q, out=e_log[k])
                     else:
@@ -353,11 +359,11 @@ class Lockstep:
                                     logs[name][k, ids] = val
                 tau = plants.limit(tau_c) if plants.any_limit else tau_c
                 if every:
-                    if full:
+                    if full and not cmd_after:
                         cmd_log[k] = tau_c  # type: ignore[index]
                     tau_log[k] = tau
                 else:
-                    if full:
+                    if full and not cmd_after:
                         cmd_log[k, rows] = tau_c  # type: ignore[index]
                     tau_log[k, rows] = tau
                 if not vdot(tau, tau) < torque_limit2:
@@ -369,6 +375,10 @@ class Lockstep:
                         plants = self.plants
                 if k < n:
                     self.q, self.v = plants.advance(t, self.q, self.v, tau, n_sub, h)
+            if e_after:
+                subtract(self.refs[1], q_log, out=e_log)  # NaN where a member no longer runs
+            if cmd_after:
+                cmd_log[...] = tau_log  # type: ignore[index]
         self.wall = time.perf_counter() - start
         return self
 
