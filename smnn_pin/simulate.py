@@ -376,7 +376,8 @@ class Lockstep:
                 if k < n:
                     self.q, self.v = plants.advance(t, self.q, self.v, tau, n_sub, h)
             if e_after:
-                subtract(self.refs[1], q_log, out=e_log)  # NaN where a member no longer runs  # type: ignore[arg-type]
+                # NaN where a member no longer runs
+                subtract(self.refs[1], q_log, out=e_log)  # type: ignore[arg-type]
             if cmd_after:
                 cmd_log[...] = tau_log  # type: ignore[index]
         self.wall = time.perf_counter() - start
