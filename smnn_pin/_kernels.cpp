@@ -214,8 +214,8 @@ namespace
       threads_ = threads;
     }
 
-    // advance() with the configured n_sub, h, integrator and threads, on fresh copies of q and
-    // v: returns (q, v) at t0 + n_sub h (the inputs are not modified).
+    // The RK4 of every member with the configured n_sub, h, integrator and threads, on fresh
+    // copies of q and v: returns (q, v, |q|^2 + |v|^2) at t0 + n_sub h (the inputs are kept).
     bp::tuple step(bp::object q_obj, bp::object v_obj, bp::object tau_obj, double t0, bool dist)
     {
       if (n_sub_ < 1)
@@ -239,8 +239,16 @@ namespace
       auto data = [](const bp::object & o) {
         return static_cast<double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(o.ptr())));
       };
-      advance_raw(data(q), data(v), data(tau), t0, n_sub_, h_, dist, euclidean_, threads_);
-      return bp::make_tuple(q, v);
+      double * qd = data(q);
+      double * vd = data(v);
+      advance_raw(qd, vd, data(tau), t0, n_sub_, h_, dist, euclidean_, threads_);
+      // |q|^2 + |v|^2 over all members, for the loop's divergence check (NaN if any is NaN).
+      double sq = 0.0, sv = 0.0;
+      for (npy_intp i = 0; i < B * nq_; ++i)
+        sq += qd[i] * qd[i];
+      for (npy_intp i = 0; i < B * nv_; ++i)
+        sv += vd[i] * vd[i];
+      return bp::make_tuple(q, v, sq + sv);
     }
 
     // M(q) (B, nv, nv) by CRBA (LOCAL convention, as pin.crba), made symmetric, into out.

@@ -425,6 +425,33 @@ class PlantBatch:
         ext = self._external(t, v, dist)
         return self._aba(q, v, tau if ext is None else tau - ext)
 
+    def stepper(
+        self, n_sub: int, h: float
+    ) -> Callable[[float, np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, float]]:
+        """``step(t0, q, v, tau) -> (q, v, |q|^2 + |v|^2)``: :meth:`advance` by one sample.
+
+        The loop's per-sample call (with the compiled kernel it goes straight to it); the
+        squared norm of the new states of all members feeds the loop's divergence check.
+        Valid until the members change (:meth:`keep`) or :meth:`reset` (take a new one then).
+        """
+        if self._compiled is None:
+            vdot = np.vdot
+
+            def step_numpy(t0: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> Any:
+                q, v = self.advance(t0, q, v, tau, n_sub, h)
+                return q, v, float(vdot(q, q) + vdot(v, v))
+
+            return step_numpy
+        kernel = self._compiled_kernel()
+        kernel.configure(n_sub, h, self.euclidean, self._nthreads)
+        self._kernel_n, self._kernel_h = n_sub, h
+        step, span, first_on = kernel.step, n_sub * h, self.first_on
+
+        def step_compiled(t0: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> Any:
+            return step(q, v, tau, t0, t0 + span > first_on)
+
+        return step_compiled
+
     def advance(
         self, t0: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n_sub: int, h: float
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -441,7 +468,8 @@ class PlantBatch:
                 kernel = self._compiled_kernel()
                 kernel.configure(n_sub, h, self.euclidean, self._nthreads)
                 self._kernel_n, self._kernel_h = n_sub, h
-            return kernel.step(q, v, tau, t0, dist)  # type: ignore[no-any-return]
+            q, v, _ = kernel.step(q, v, tau, t0, dist)
+            return q, v
         if self.size == 1:
             q1, v1 = self._rk4(self._acc_one(tau[0], dist), t0, q[0], v[0], n_sub, h, self._integ_one)
             return q1[None], v1[None]

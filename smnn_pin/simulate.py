@@ -293,6 +293,9 @@ class Lockstep:
         e_after = full and plants.euclidean and self.one_trajectory
         cmd_after = full and not plants.any_limit
         vdot, subtract = np.vdot, np.subtract
+        step = plants.stepper(n_sub, h)
+        # |q|^2 + |v|^2 of all members: a cheap test first, the per-member one only when it fails
+        sq = float(vdot(self.q, self.q) + vdot(self.v, self.v))
         start = time.perf_counter()
         with np.errstate(all="ignore"):
             for k, t in enumerate(self.t_arr.tolist()):
@@ -311,13 +314,14 @@ class Lockstep:
                     rest = t_on[dist_pending]
                     next_dist = float(rest.min()) if rest.size else np.inf
                 q, v = self.q, self.v
-                if not vdot(q, q) + vdot(v, v) < state_limit2:
+                if not sq < state_limit2:
                     qmax, vmax = np.abs(q).max(axis=1), np.abs(v).max(axis=1)
                     peak = np.where(vmax > qmax, vmax, qmax)  # max(|q|.max(), |v|.max()), Python semantics
                     if self._diverged(peak, "reached {:.3g}", k - 1, k, "state"):
                         if not self.active.size:
                             break
                         plants = self.plants
+                        step = plants.stepper(n_sub, h)
                         q, v = self.q, self.v
                 act, rows = self.active, self.rows
                 every = act.size == self.B  # nobody has diverged: the records' rows are a slice
@@ -373,8 +377,9 @@ class Lockstep:
                             break
                         tau = tau[np.isin(act, self.active)]
                         plants = self.plants
+                        step = plants.stepper(n_sub, h)
                 if k < n:
-                    self.q, self.v = plants.advance(t, self.q, self.v, tau, n_sub, h)
+                    self.q, self.v, sq = step(t, self.q, self.v, tau)
             if e_after:
                 # NaN where a member no longer runs
                 subtract(self.refs[1], q_log, out=e_log)  # type: ignore[arg-type]

@@ -121,8 +121,9 @@ def test_the_kernel_rejects_bad_arrays_with_a_clear_error():
         kern.configure(0, 1e-3, True, 1)
     # non-contiguous and integer inputs are converted, not misread
     q = np.zeros((1, 4))[:, ::2]
-    out_q, out_v = kern.step(q, np.zeros((1, 2), dtype=int), np.ones((1, 2)), 0.0, False)
+    out_q, out_v, sq = kern.step(q, np.zeros((1, 2), dtype=int), np.ones((1, 2)), 0.0, False)
     assert out_q.shape == (1, 2) and np.all(np.isfinite(out_v)) and np.abs(out_v).max() > 0
+    assert np.isclose(sq, np.vdot(out_q, out_q) + np.vdot(out_v, out_v), rtol=1e-12, atol=0)  # summed in C++
 
 
 def test_kernel_choice_errors_and_warnings(monkeypatch):
