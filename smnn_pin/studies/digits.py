@@ -14,6 +14,12 @@ on one machine:
   on [8, 10]), torque metrics by up to 1 %; smnn:weighted up to 20 %;
 * the NN alone: up to 53 %, from the first phase on.
 
+Not covered by the controller set: runs that ride a torque limit (the practical
+comparison at 250 N m, the zoo's practical SMNN and its saturation fallback) or lose
+the arm. When the reference filter's sums were reordered (a 1e-14 change), such rows of
+SMC, Slotine-Li and the practical SMNN moved by up to 5 % and Slotine-Li's lost count at
+Ts = 5 ms went from 6/12 to 3/12; the note under each table says so.
+
 So a table shows :data:`STABLE_DIGITS` significant digits of a stable run's numbers
 and :data:`CHAOTIC_DIGITS` of a chaotic run's, and says so under the table.
 """
@@ -35,7 +41,9 @@ CHAOTIC_NOTE = (
     "Rows of the literal SMNN, its weighted variant and the NN alone (chaotic closed loops: a "
     "1e-16 rounding difference grows) show 2 significant digits: on another CPU their numbers "
     "differ by up to 15-35 % (SMNN) and 50 % (NN alone); the other rows are the same on every "
-    "machine to 1e-12."
+    "machine to 1e-12 while the torque stays inside its limit; a run that rides a torque limit or "
+    "loses the arm amplifies rounding too (a 1e-14 change of the reference moved such rows by up "
+    "to 5 % and changed their lost counts)."
 )
 
 
