@@ -6,7 +6,8 @@ Figures, each printed next to the single-run loop measured in this process:
    Ts = 1 ms, RK4 h = 1 ms (the paper's scenario rules: payload at 2 s,
    disturbance at 6 s);
 2. the per-run cost of the same run in a 256-run batch, 1 thread (target <= 0.065 s);
-3. the same with 2 threads (target <= 0.045 s);
+3. the same with 2 threads (target <= 0.045 s); both next to their floor, the batched
+   Pinocchio calls alone (4 ABA per substep, one RNEA per sample) in a plain loop;
 4. an SMNN batch against the CT batch, 1 thread (target: within 1.5x);
 5. a 32-run ``smnn:practical`` sweep against a 32-run CT sweep, same robot and
    scenario, local executor (target <= 1.5x; every row must say mode = batch);
@@ -81,6 +82,26 @@ def main() -> None:
         simulate_batch(builts, threads=threads, robots=cache)
         return (time.perf_counter() - start) / args.batch
 
+    def batch_floor(threads: int) -> float:
+        """Per run: the Pinocchio calls a CT batch cannot avoid, in a plain loop (4 ABA per
+        substep and one RNEA per sample for every member, abaInParallel / rneaInParallel)."""
+        import numpy as np
+        import pinocchio as pin
+
+        model = cache.robot(ct).model
+        pool = pin.ModelPool(model, threads)
+        b = args.batch
+        q = np.tile(cache.robot(ct).q_home, (b, 1)).T.copy()
+        v, tau, out = np.full((model.nv, b), 0.1), np.full((model.nv, b), 0.3), np.empty((model.nv, b))
+        n = int(round(args.horizon / 1e-3))
+        aba, rnea = pin.abaInParallel, pin.rneaInParallel
+        start = time.perf_counter()
+        for _ in range(n):
+            rnea(threads, pool, q, v, v, out)
+            for _ in range(4):
+                aba(threads, pool, q, v, tau, out)
+        return (time.perf_counter() - start) / b
+
     print(f"cores {default_threads()}, OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY', '(unset)')}")
     print(f"UR5, {args.horizon:g} s, Ts = 1 ms, h = 1 ms, batch of {args.batch}")
     t_single = single(ct)
@@ -95,6 +116,10 @@ def main() -> None:
     for label, t, target in rows:
         goal = f"target <= {target:.3g} s/run" if target else ""
         print(f"  {label:28s} {t:8.4f} s/run   {t_single / t:5.2f}x faster than the loop   {goal}")
+    f1, f2 = batch_floor(1), batch_floor(2)
+    print(f"  floor, 1 thread              {f1:8.4f} s/run   (4 ABA per substep + 1 RNEA, batched calls)")
+    print(f"  floor, 2 threads             {f2:8.4f} s/run")
+    print(f"  batch CT / floor             {t_ct1 / f1:8.2f} (1 thread), {t_ct2 / f2:.2f} (2 threads)")
     print(f"  SMNN batch / CT batch        {t_sm1 / t_ct1:8.2f}        target <= 1.5")
     t_sm_single = single(smnn, 1)
     print(f"  (single-run loop, SMNN       {t_sm_single:8.4f} s/run)")

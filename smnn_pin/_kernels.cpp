@@ -19,6 +19,11 @@
 
 #include <boost/python.hpp>
 
+#ifdef _OPENMP
+  #include <omp.h>
+#endif
+
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -113,12 +118,9 @@ namespace
       nq_ = models_[0]->nq;
       nv_ = models_[0]->nv;
       for (const Model * m : models_)
-      {
-        if (m->nq != nq_ || m->nv != nv_)
-          throw std::invalid_argument("Kernel: members of different sizes");
-        datas_.emplace_back(*m);
-        work_.emplace_back(nq_, nv_);
-      }
+        if (m->nq != nq_ || m->nv != nv_ || m->njoints != models_[0]->njoints)
+          throw std::invalid_argument("Kernel: members of different robots");
+      reserve(1);
       visc_.assign(b * nv_, 0.0);
       coul_.assign(b * nv_, 0.0);
       amp_.assign(b * nv_, 0.0);
@@ -129,6 +131,27 @@ namespace
     int size() const
     {
       return static_cast<int>(models_.size());
+    }
+
+    // Scratch (Data, vectors) for `threads` threads. Members share a robot, so one Data fits
+    // any member's model; each thread reuses its own (cache-friendly; the algorithms
+    // overwrite what they read, so a member's numbers do not depend on which it gets).
+    void reserve(int threads)
+    {
+      while (static_cast<int>(datas_.size()) < std::max(threads, 1))
+      {
+        datas_.emplace_back(*models_[0]);
+        work_.emplace_back(nq_, nv_);
+      }
+    }
+
+    static int thread_id()
+    {
+#ifdef _OPENMP
+      return omp_get_thread_num();
+#else
+      return 0;
+#endif
     }
 
     // The members' friction b, c (B, nv) (any_fric: some member has friction) and disturbance
@@ -166,6 +189,7 @@ namespace
       int threads)
     {
       const Py_ssize_t B = size(), nq = nq_, nv = nv_;
+      reserve(threads);
       std::string error;
       Py_BEGIN_ALLOW_THREADS;
 #pragma omp parallel for schedule(static) num_threads(threads > 1 ? threads : 1)
@@ -173,10 +197,11 @@ namespace
       {
         try
         {
+          const int id = thread_id();
           Member m{
             *models_[i],
-            datas_[i],
-            work_[i],
+            datas_[id],
+            work_[id],
             CVecMap(tau + i * nv, nv),
             CVecMap(visc_.data() + i * nv, nv),
             CVecMap(coul_.data() + i * nv, nv),
@@ -256,11 +281,12 @@ namespace
     {
       const Py_ssize_t B = size(), nq = nq_, nv = nv_;
       Buffer q(q_obj, "q", {B, nq}, false), out(out_obj, "out", {B, nv, nv}, true);
+      reserve(threads);
       Py_BEGIN_ALLOW_THREADS;
 #pragma omp parallel for schedule(static) num_threads(threads > 1 ? threads : 1)
       for (Py_ssize_t i = 0; i < B; ++i)
       {
-        Data & d = datas_[i];
+        Data & d = datas_[thread_id()];
         d.M.fill(0.0);
         pinocchio::crba(*models_[i], d, CVecMap(q.data() + i * nq, nq), pinocchio::Convention::LOCAL);
         d.M.triangularView<Eigen::StrictlyLower>() =
