@@ -342,7 +342,7 @@ class PracticalSMNN(SMNN):
         s_max = np.abs(self._last_s).max(axis=1)
         fb_s = self._fb_s
         tau_ct = computed_torque(self.dynamics, q, v, e, de, ref.ddqm, self._kd, self._kp)
-        limit = np.broadcast_to(self._limit, tau.shape)
+        limit = self._limit  # a member array: (B, nv), the shape of tau
         ct_saturated = (np.abs(tau_ct) > limit).any(axis=1)
         self._since = np.where(ct_saturated, t, self._since)
         off = ~self._in_fb
