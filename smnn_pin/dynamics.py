@@ -75,6 +75,7 @@ class BatchModel:
         self._pool: Any = None
         self._zero_acc = np.zeros(model.nv)
         self._kernel: Any = None
+        self._kernel_size = 0
 
     def pool(self) -> Any:
         """The ``pin.ModelPool`` of the model, made on first use (the model must not change after)."""
@@ -91,11 +92,13 @@ class BatchModel:
         crba, model, data = pin.crba, self.model, self.data
         if len(q) == 1:
             return crba(model, data, q[0])[None]
-        compiled = kernels.compiled()
-        if compiled is None:
+        if self._kernel is None or self._kernel_size != len(q):
+            # the implementation is chosen here, when a batch of this size first needs M
+            compiled = kernels.compiled()
+            self._kernel = False if compiled is None else compiled.Kernel([model] * len(q))
+            self._kernel_size = len(q)
+        if self._kernel is False:
             return np.array([crba(model, data, qi) for qi in q])
-        if self._kernel is None or self._kernel.size != len(q):
-            self._kernel = compiled.Kernel([model] * len(q))
         out = np.empty((len(q), model.nv, model.nv))
         self._kernel.crba(np.ascontiguousarray(q, dtype=float), out, self.threads_for(len(q)))
         return out
