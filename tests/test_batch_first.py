@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from smnn_pin import kernels
 from smnn_pin.batch import chunks_by_key, simulate_batch
 from smnn_pin.controllers import REGISTRY
 from smnn_pin.metrics import compute_metrics
@@ -115,6 +116,24 @@ def test_every_registered_controller_has_a_case():
 def test_controller_members_equal_single_runs(case):
     controller, options = CONTROLLER_CASES[case]
     _assert_member_is_single(_members(controller, options))
+
+
+@pytest.mark.parametrize("case", ["ct", "smnn", "smnn:practical", "slotine-li"])
+def test_numpy_path_members_equal_single_runs(case):
+    """The numpy fallback (smnn_pin.kernels) keeps the property too: pool ABA per stage vs plain ABA."""
+    controller, options = CONTROLLER_CASES[case]
+    with kernels.use("numpy"):
+        _assert_member_is_single(_members(controller, options))
+
+
+def test_continuous_joints_on_the_numpy_path_run_batched():
+    common = dict(robot="double_pendulum_continuous", horizon=0.2, substep=1e-3, payload_time=0.1)
+    members = [
+        Scenario(controller="ct", controller_options={"lam": 8.0 + i}, seed=i, case=1 + i % 2, **common)
+        for i in range(3)
+    ]
+    with kernels.use("numpy"):
+        _assert_member_is_single(members)
 
 
 def test_fallback_members_equal_single_runs_and_take_over():
