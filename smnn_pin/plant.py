@@ -313,7 +313,6 @@ class PlantBatch:
             BatchModel(self.plants[0].robot.model, self.plants[0].robot.data) if self.size else None
         )
         self._kernel: Any = None
-        self._kernel_n, self._kernel_h = 0, 0.0
         self._compiled = kernels.compiled()
         self._nthreads = self._threads_for(self.size)
 
@@ -444,7 +443,6 @@ class PlantBatch:
             return step_numpy
         kernel = self._compiled_kernel()
         kernel.configure(n_sub, h, self.euclidean, self._nthreads)
-        self._kernel_n, self._kernel_h = n_sub, h
         step, span, first_on = kernel.step, n_sub * h, self.first_on
 
         def step_compiled(t0: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> Any:
@@ -457,19 +455,15 @@ class PlantBatch:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Integrate ``n_sub`` RK4 steps of size ``h`` from (q, v) (B, nq), (B, nv) at ``t0``, tau held.
 
-        A batch of one integrates its row as (nq,), (nv,) vectors with plain
+        With the compiled kernel this is one call of :meth:`stepper`'s step. On the numpy
+        path a batch of one integrates its row as (nq,), (nv,) vectors with plain
         ``pin.aba`` calls: the same elementwise operations, so the same bits,
         without the batch's indexing.
         """
-        dist = t0 + n_sub * h > self.first_on  # some member's disturbance may act in this period
         if self._compiled is not None:  # the same RK4 in C++ (new arrays; the inputs are kept)
-            kernel = self._kernel
-            if kernel is None or self._kernel_n != n_sub or self._kernel_h != h:
-                kernel = self._compiled_kernel()
-                kernel.configure(n_sub, h, self.euclidean, self._nthreads)
-                self._kernel_n, self._kernel_h = n_sub, h
-            q, v, _ = kernel.step(q, v, tau, t0, dist)
+            q, v, _ = self.stepper(n_sub, h)(t0, q, v, tau)
             return q, v
+        dist = t0 + n_sub * h > self.first_on  # some member's disturbance may act in this period
         if self.size == 1:
             q1, v1 = self._rk4(self._acc_one(tau[0], dist), t0, q[0], v[0], n_sub, h, self._integ_one)
             return q1[None], v1[None]

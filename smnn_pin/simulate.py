@@ -333,16 +333,13 @@ class Lockstep:
                     else:
                         q_log[k, rows] = q  # type: ignore[index]
                         v_log[k, rows] = v  # type: ignore[index]
-                if e_after:
-                    pass
-                elif plants.euclidean:
-                    if every:
+                if not e_after:
+                    if not plants.euclidean:
+                        e_log[k, rows] = self.groups[0][0].tracking_error(q, v, ref)[0]
+                    elif every:
                         subtract(ref.qm, q, out=e_log[k])
                     else:
                         e_log[k, rows] = ref.qm - q
-                else:
-                    ctrl0 = self.groups[0][0]
-                    e_log[k, rows] = ctrl0.tracking_error(q, v, ref)[0]
                 qs, vs = (q, v) if sensor is None else sensor.measure(t, q, v)
                 groups = self.groups
                 if len(groups) == 1:
