@@ -43,45 +43,27 @@ using CVecMap = Eigen::Map<const Vec>;
 namespace
 {
 
-  // A C-contiguous float64 numpy array (or any buffer) with the expected shape.
-  class Buffer
+  // Any float array-like as a C-contiguous float64 array of the expected shape (converted
+  // when it is not one already; `copy`: always a new array, the caller may write to it).
+  bp::object as_array(const bp::object & obj, std::vector<npy_intp> shape, const char * name, bool copy)
   {
-  public:
-    Buffer(const bp::object & obj, const char * name, std::vector<Py_ssize_t> shape, bool writable)
-    {
-      int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
-      if (PyObject_GetBuffer(obj.ptr(), &view_, flags) != 0)
-      {
-        PyErr_Clear();
-        throw std::invalid_argument(
-          std::string(name) + ": expected a C-contiguous" + (writable ? " writable" : "")
-          + " float64 array");
-      }
-      ok_ = true;
-      if (view_.format == nullptr || std::string(view_.format) != "d")
-        throw std::invalid_argument(std::string(name) + ": expected float64");
-      if (view_.ndim != static_cast<int>(shape.size()))
-        throw std::invalid_argument(std::string(name) + ": wrong number of dimensions");
-      for (std::size_t i = 0; i < shape.size(); ++i)
-        if (view_.shape[i] != shape[i])
-          throw std::invalid_argument(std::string(name) + ": wrong shape");
-    }
-    ~Buffer()
-    {
-      if (ok_)
-        PyBuffer_Release(&view_);
-    }
-    Buffer(const Buffer &) = delete;
-    Buffer & operator=(const Buffer &) = delete;
-    double * data() const
-    {
-      return static_cast<double *>(view_.buf);
-    }
+    const int ndim = static_cast<int>(shape.size());
+    int flags = NPY_ARRAY_C_CONTIGUOUS | NPY_ARRAY_ALIGNED | (copy ? NPY_ARRAY_ENSURECOPY : 0);
+    PyObject * arr = PyArray_FROMANY(obj.ptr(), NPY_DOUBLE, ndim, ndim, flags);
+    if (arr == nullptr)
+      bp::throw_error_already_set();
+    bp::object out{bp::handle<>(arr)};
+    auto * a = reinterpret_cast<PyArrayObject *>(arr);
+    for (int i = 0; i < ndim; ++i)
+      if (PyArray_DIM(a, i) != shape[i])
+        throw std::invalid_argument(std::string(name) + ": wrong shape");
+    return out;
+  }
 
-  private:
-    Py_buffer view_{};
-    bool ok_ = false;
-  };
+  double * data_of(const bp::object & arr)
+  {
+    return static_cast<double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(arr.ptr())));
+  }
 
   // One member's scratch vectors, allocated once.
   struct Work
@@ -164,15 +146,17 @@ namespace
       bp::object t_on_obj,
       bool any_fric)
     {
-      const Py_ssize_t B = size(), nv = nv_;
-      Buffer visc(visc_obj, "viscous", {B, nv}, false), coul(coul_obj, "coulomb", {B, nv}, false);
-      Buffer amp(amp_obj, "amplitude", {B, nv}, false);
-      Buffer omega(omega_obj, "omega", {B}, false), t_on(t_on_obj, "t_on", {B}, false);
-      visc_.assign(visc.data(), visc.data() + B * nv);
-      coul_.assign(coul.data(), coul.data() + B * nv);
-      amp_.assign(amp.data(), amp.data() + B * nv);
-      omega_.assign(omega.data(), omega.data() + B);
-      t_on_.assign(t_on.data(), t_on.data() + B);
+      const npy_intp B = size(), nv = nv_;
+      auto copy_in = [&](std::vector<double> & to, const bp::object & obj, std::vector<npy_intp> shape,
+                         const char * name) {
+        const double * d = data_of(as_array(obj, shape, name, false));
+        to.assign(d, d + (shape.size() == 2 ? B * nv : B));
+      };
+      copy_in(visc_, visc_obj, {B, nv}, "viscous");
+      copy_in(coul_, coul_obj, {B, nv}, "coulomb");
+      copy_in(amp_, amp_obj, {B, nv}, "amplitude");
+      copy_in(omega_, omega_obj, {B}, "omega");
+      copy_in(t_on_, t_on_obj, {B}, "t_on");
       any_fric_ = any_fric;
     }
 
@@ -246,27 +230,12 @@ namespace
       if (n_sub_ < 1)
         throw std::invalid_argument("step: configure() first");
       const npy_intp B = size();
-      // Any float array-like is taken (converted to C-contiguous float64 when it is not already);
-      // the outputs are new arrays holding copies of q and v advanced in place.
-      auto as_array = [B](const bp::object & obj, npy_intp n, const char * name, bool copy) {
-        int flags = NPY_ARRAY_C_CONTIGUOUS | NPY_ARRAY_ALIGNED | (copy ? NPY_ARRAY_ENSURECOPY : 0);
-        PyObject * arr = PyArray_FROMANY(obj.ptr(), NPY_DOUBLE, 2, 2, flags);
-        if (arr == nullptr)
-          bp::throw_error_already_set();
-        bp::object out{bp::handle<>(arr)};
-        auto * a = reinterpret_cast<PyArrayObject *>(arr);
-        if (PyArray_DIM(a, 0) != B || PyArray_DIM(a, 1) != n)
-          throw std::invalid_argument(std::string(name) + ": wrong shape");
-        return out;
-      };
-      bp::object q = as_array(q_obj, nq_, "q", true), v = as_array(v_obj, nv_, "v", true);
-      bp::object tau = as_array(tau_obj, nv_, "tau", false);
-      auto data = [](const bp::object & o) {
-        return static_cast<double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(o.ptr())));
-      };
-      double * qd = data(q);
-      double * vd = data(v);
-      advance_raw(qd, vd, data(tau), t0, n_sub_, h_, dist, euclidean_, threads_);
+      // The outputs are new arrays holding copies of q and v, advanced in place.
+      bp::object q = as_array(q_obj, {B, nq_}, "q", true), v = as_array(v_obj, {B, nv_}, "v", true);
+      bp::object tau = as_array(tau_obj, {B, nv_}, "tau", false);
+      double * qd = data_of(q);
+      double * vd = data_of(v);
+      advance_raw(qd, vd, data_of(tau), t0, n_sub_, h_, dist, euclidean_, threads_);
       // |q|^2 + |v|^2 over all members, for the loop's divergence check (NaN if any is NaN).
       double sq = 0.0, sv = 0.0;
       for (npy_intp i = 0; i < B * nq_; ++i)
@@ -276,25 +245,30 @@ namespace
       return bp::make_tuple(q, v, sq + sv);
     }
 
-    // M(q) (B, nv, nv) by CRBA (LOCAL convention, as pin.crba), made symmetric, into out.
-    void crba(bp::object q_obj, bp::object out_obj, int threads)
+    // M(q) (B, nv, nv) by CRBA (LOCAL convention, as pin.crba), made symmetric: a new array.
+    bp::object crba(bp::object q_obj, int threads)
     {
-      const Py_ssize_t B = size(), nq = nq_, nv = nv_;
-      Buffer q(q_obj, "q", {B, nq}, false), out(out_obj, "out", {B, nv, nv}, true);
+      const npy_intp B = size(), nq = nq_, nv = nv_;
+      bp::object q_arr = as_array(q_obj, {B, nq}, "q", false);
+      npy_intp dims[3] = {B, nv, nv};
+      bp::object out_arr(bp::handle<>(PyArray_SimpleNew(3, dims, NPY_DOUBLE)));
+      const double * q = data_of(q_arr);
+      double * out = data_of(out_arr);
       reserve(threads);
       Py_BEGIN_ALLOW_THREADS;
 #pragma omp parallel for schedule(static) num_threads(threads > 1 ? threads : 1)
-      for (Py_ssize_t i = 0; i < B; ++i)
+      for (npy_intp i = 0; i < B; ++i)
       {
         Data & d = datas_[thread_id()];
         d.M.fill(0.0);
-        pinocchio::crba(*models_[i], d, CVecMap(q.data() + i * nq, nq), pinocchio::Convention::LOCAL);
+        pinocchio::crba(*models_[i], d, CVecMap(q + i * nq, nq), pinocchio::Convention::LOCAL);
         d.M.triangularView<Eigen::StrictlyLower>() =
           d.M.transpose().triangularView<Eigen::StrictlyLower>();
         // Row-major (numpy) output: M is symmetric, so its column-major storage is the same.
-        Eigen::Map<Eigen::MatrixXd>(out.data() + i * nv * nv, nv, nv) = d.M;
+        Eigen::Map<Eigen::MatrixXd>(out + i * nv * nv, nv, nv) = d.M;
       }
       Py_END_ALLOW_THREADS;
+      return out_arr;
     }
 
   private:

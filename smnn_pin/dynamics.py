@@ -8,7 +8,9 @@ the batch machinery; with B > 1 it calls ``pin.abaInParallel`` /
 bits per member (same algorithm, same convention: every ABA call uses
 :data:`ABA_CONVENTION`, the one ``abaInParallel`` uses), which is what makes a
 batch member equal to its single run. Pinocchio's Python API has no batched
-CRBA nor gravity: those are one call per member.
+CRBA nor gravity: M(q) for B > 1 comes from the compiled kernel
+(:mod:`smnn_pin.kernels`; one ``pin.crba`` per member on the numpy path), G(q)
+is one call per member.
 """
 
 from __future__ import annotations
@@ -99,9 +101,7 @@ class BatchModel:
             self._kernel_size = len(q)
         if self._kernel is False:
             return np.array([crba(model, data, qi) for qi in q])
-        out = np.empty((len(q), model.nv, model.nv))
-        self._kernel.crba(np.ascontiguousarray(q, dtype=float), out, self.threads_for(len(q)))
-        return out
+        return self._kernel.crba(q, self.threads_for(len(q)))  # type: ignore[no-any-return]
 
     def nle(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """V(q, q') q' + G(q) per member, (B, nv): RNEA with zero acceleration."""
