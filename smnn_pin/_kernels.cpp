@@ -6,9 +6,12 @@
 //     WORLD convention; Euclidean robots (one multiply-add per stage, the numpy path's order of
 //     operations) and robots with continuous joints (stages through pinocchio::integrate).
 //   * Kernel.crba: M(q) of B members, symmetric (what pin.crba returns).
+//   * rbf_evaluate, rbf_adapt: the SMNN's RBF network (Eq. 8) and its adaptation laws (Eqs. 17-20)
+//     for B members, one call each per sample instead of some thirty small numpy operations.
 // Each member has its own model pointer (the pin.Model objects stay owned by Python) and its own
 // Data; members are independent, so a member's numbers do not depend on the batch it is in.
-// The numpy implementation in smnn_pin/plant.py and smnn_pin/dynamics.py is the reference; see
+// The numpy implementation in smnn_pin/plant.py, smnn_pin/dynamics.py and smnn_pin/controllers/
+// (rbf.py, smnn.py) is the reference; see
 // smnn_pin/kernels.py for how one is chosen. Built with -ffp-contract=off: no fused multiply-add,
 // every elementwise operation rounds as numpy's does.
 
@@ -415,6 +418,135 @@ namespace
     double h_ = 0.0;
   };
 
+  // ---------------------------------------------------------------- the SMNN's RBF network
+  // smnn_pin/controllers/rbf.py (Eq. 8) and smnn.py (Eqs. 17-20) are the reference: the same
+  // elementwise operations in the same order; the sums of the matrix-vector products run in
+  // index order (numpy's BLAS may sum otherwise: the two agree to rounding). Member by member,
+  // so a member's numbers do not depend on the batch it is in.
+
+  // A float64 C-contiguous writable array of this shape, updated in place (not converted).
+  double * in_place(const bp::object & obj, std::vector<npy_intp> shape, const char * name)
+  {
+    if (!PyArray_Check(obj.ptr()))
+      throw std::invalid_argument(std::string(name) + ": must be a numpy array (updated in place)");
+    auto * a = reinterpret_cast<PyArrayObject *>(obj.ptr());
+    if (PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_IS_C_CONTIGUOUS(a) || !PyArray_ISWRITEABLE(a))
+      throw std::invalid_argument(std::string(name) + ": must be a writable C-contiguous float64 array");
+    const int ndim = static_cast<int>(shape.size());
+    bool ok = PyArray_NDIM(a) == ndim;
+    for (int i = 0; ok && i < ndim; ++i)
+      ok = PyArray_DIM(a, i) == shape[i];
+    if (!ok)
+      throw std::invalid_argument(std::string(name) + ": wrong shape");
+    return static_cast<double *>(PyArray_DATA(a));
+  }
+
+  bp::object new_array(std::vector<npy_intp> shape)
+  {
+    PyObject * arr = PyArray_SimpleNew(static_cast<int>(shape.size()), shape.data(), NPY_DOUBLE);
+    if (arr == nullptr)
+      bp::throw_error_already_set();
+    return bp::object{bp::handle<>(arr)};
+  }
+
+  npy_intp dim_of(const bp::object & obj, int axis, const char * name, int ndim)
+  {
+    if (!PyArray_Check(obj.ptr()) || PyArray_NDIM(reinterpret_cast<PyArrayObject *>(obj.ptr())) != ndim)
+      throw std::invalid_argument(std::string(name) + ": must be a numpy array with " + std::to_string(ndim) + " axes");
+    return PyArray_DIM(reinterpret_cast<PyArrayObject *>(obj.ptr()), axis);
+  }
+
+  // B networks at inputs e: (x, Q, y, Q_V, Q_m, Q_S), rbf.evaluate's RBFEval.
+  bp::tuple rbf_evaluate(
+    const bp::object & W_in, const bp::object & V_in, const bp::object & m_in, const bp::object & s_in,
+    const bp::object & e_in)
+  {
+    const npy_intp b = dim_of(W_in, 0, "W", 3), no = dim_of(W_in, 1, "W", 3), k = dim_of(W_in, 2, "W", 3);
+    const npy_intp ni = dim_of(V_in, 2, "V", 3);
+    bp::object W = as_array(W_in, {b, no, k}, "W", false), V = as_array(V_in, {b, k, ni}, "V", false),
+               m = as_array(m_in, {b, k}, "m", false), s = as_array(s_in, {b, k}, "s", false),
+               e = as_array(e_in, {b, ni}, "e", false);
+    bp::object x = new_array({b, k}), q = new_array({b, k}), y = new_array({b, no}),
+               qv = new_array({b, k}), qm = new_array({b, k}), qs = new_array({b, k});
+    const double *pw = data_of(W), *pv = data_of(V), *pm = data_of(m), *ps = data_of(s), *pe = data_of(e);
+    double *px = data_of(x), *pq = data_of(q), *py = data_of(y), *pqv = data_of(qv), *pqm = data_of(qm),
+           *pqs = data_of(qs);
+    for (npy_intp bi = 0; bi < b; ++bi)
+    {
+      // x = V e and y = W Q summed in index order, one accumulator per output (vectorisable)
+      double * __restrict xb = px + bi * k;
+      std::fill(xb, xb + k, 0.0);
+      for (npy_intp l = 0; l < ni; ++l)
+        for (npy_intp j = 0; j < k; ++j)
+          xb[j] += pv[(bi * k + j) * ni + l] * pe[bi * ni + l];
+      for (npy_intp j = 0; j < k; ++j)
+      {
+        const npy_intp o = bi * k + j;
+        const double d = px[o] - pm[o];
+        const double inv_s2 = 1.0 / (ps[o] * ps[o]);
+        double arg = -d;
+        arg *= d;
+        arg *= inv_s2;
+        pq[o] = std::exp(arg);  // Eq. 8: Q_j = exp(-(x_j - m_j)^2 / s_j^2)
+        double g = 2.0 * d;
+        g *= inv_s2;
+        g *= pq[o];
+        pqv[o] = -g;
+        pqm[o] = g;
+        pqs[o] = (g * d) / ps[o];
+      }
+      double * __restrict yb = py + bi * no;
+      std::fill(yb, yb + no, 0.0);
+      for (npy_intp j = 0; j < k; ++j)
+        for (npy_intp i = 0; i < no; ++i)
+          yb[i] += pw[(bi * no + i) * k + j] * pq[bi * k + j];
+    }
+    return bp::make_tuple(x, q, y, qv, qm, qs);
+  }
+
+  // One explicit Euler step of the adaptation laws (Eqs. 17-20) of B networks, in place:
+  // W += dt eta1 S Q^T, V += dt eta2 (Q_V W^T S) e^T, m += dt eta3 Q_m W^T S, s += dt eta4 Q_S W^T S,
+  // every rate taken at the W before the step.
+  void rbf_adapt(
+    const bp::object & W_io, const bp::object & V_io, const bp::object & m_io, const bp::object & s_io,
+    const bp::object & S_in, const bp::object & e_in, const bp::object & q_in, const bp::object & qv_in,
+    const bp::object & qm_in, const bp::object & qs_in, const bp::object & eta_in, double dt)
+  {
+    const npy_intp b = dim_of(W_io, 0, "W", 3), no = dim_of(W_io, 1, "W", 3), k = dim_of(W_io, 2, "W", 3);
+    const npy_intp ni = dim_of(V_io, 2, "V", 3);
+    double *pw = in_place(W_io, {b, no, k}, "W"), *pv = in_place(V_io, {b, k, ni}, "V"),
+           *pm = in_place(m_io, {b, k}, "m"), *ps = in_place(s_io, {b, k}, "s");
+    bp::object S = as_array(S_in, {b, no}, "S", false), e = as_array(e_in, {b, ni}, "e", false),
+               q = as_array(q_in, {b, k}, "Q", false), qv = as_array(qv_in, {b, k}, "Q_V", false),
+               qm = as_array(qm_in, {b, k}, "Q_m", false), qs = as_array(qs_in, {b, k}, "Q_S", false),
+               eta = as_array(eta_in, {b, 5}, "eta", false);
+    const double *pS = data_of(S), *pe = data_of(e), *pq = data_of(q), *pqv = data_of(qv), *pqm = data_of(qm),
+                 *pqs = data_of(qs), *peta = data_of(eta);
+    std::vector<double> wts(k);
+    for (npy_intp bi = 0; bi < b; ++bi)
+    {
+      const double *Sb = pS + bi * no, *eb = pe + bi * ni, *et = peta + bi * 5;
+      double * Wb = pw + bi * no * k;
+      std::fill(wts.begin(), wts.end(), 0.0);  // W^T S at the W before the step, in index order
+      for (npy_intp i = 0; i < no; ++i)
+        for (npy_intp j = 0; j < k; ++j)
+          wts[j] += Wb[i * k + j] * Sb[i];
+      for (npy_intp i = 0; i < no; ++i)  // Eq. 17
+        for (npy_intp j = 0; j < k; ++j)
+          Wb[i * k + j] += dt * (et[0] * (Sb[i] * pq[bi * k + j]));
+      for (npy_intp j = 0; j < k; ++j)
+      {
+        const npy_intp o = bi * k + j;
+        const double gv = pqv[o] * wts[j];
+        double * Vr = pv + o * ni;
+        for (npy_intp l = 0; l < ni; ++l)  // Eq. 18
+          Vr[l] += dt * (et[1] * (gv * eb[l]));
+        pm[o] += dt * (et[2] * (pqm[o] * wts[j]));  // Eq. 19
+        ps[o] += dt * (et[3] * (pqs[o] * wts[j]));  // Eq. 20
+      }
+    }
+  }
+
   void translate_invalid(const std::invalid_argument & exc)
   {
     PyErr_SetString(PyExc_ValueError, exc.what());
@@ -445,4 +577,10 @@ BOOST_PYTHON_MODULE(_kernels)
     .def("configure", &Kernel::configure)
     .def("step", &Kernel::step)
     .def("crba", &Kernel::crba);
+  bp::def(
+    "rbf_evaluate", &rbf_evaluate, bp::args("W", "V", "m", "s", "e"),
+    "B RBF networks at inputs e (B, n_in): (x, Q, y, Q_V, Q_m, Q_S), as smnn_pin.controllers.rbf.evaluate.");
+  bp::def(
+    "rbf_adapt", &rbf_adapt, bp::args("W", "V", "m", "s", "S", "e", "Q", "Q_V", "Q_m", "Q_S", "eta", "dt"),
+    "One explicit Euler step of Eqs. 17-20 of B networks, W, V, m, s updated in place.");
 }

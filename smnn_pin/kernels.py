@@ -1,20 +1,23 @@
 """Which implementation runs the per-sample hot loops: the compiled kernels or numpy.
 
-The plant's RK4 substeps (ABA per stage, friction, disturbance) and the nominal
-model's batched CRBA have two implementations of the same operations in the same
-order:
+The plant's RK4 substeps (ABA per stage, friction, disturbance), the nominal
+model's batched CRBA and the SMNN's RBF network with its adaptation laws (Eqs. 8,
+17-20) have two implementations of the same operations in the same order:
 
 * ``compiled``: :mod:`smnn_pin._kernels`, a small C++ extension (Boost.Python, the
   binding stack of the ``pin`` wheel itself) built at install against the wheel's
   Pinocchio; one call per controller sample instead of one per RK4 stage.
 * ``numpy``: the Python reference (:class:`~smnn_pin.plant.PlantBatch`'s RK4 with
-  ``pin.aba`` / ``pin.abaInParallel``, ``pin.crba`` per member).
+  ``pin.aba`` / ``pin.abaInParallel``, ``pin.crba`` per member,
+  :func:`~smnn_pin.controllers.rbf.evaluate` and
+  :func:`~smnn_pin.controllers.smnn.adaptation_rates`).
 
 They agree to rounding (the tests hold them to 1e-12 of the state; on the machines
-measured they agree bit for bit). The environment variable ``SMNN_PIN_KERNEL``
-chooses: ``auto`` (default: compiled when built, else numpy with a warning),
-``compiled`` (an error if it was not built) or ``numpy``. Every result file
-records the one that ran (``config["kernel"]``).
+measured the plant and CRBA agree bit for bit, the network to a few units in the last
+place, as its sums run in another order than numpy's BLAS and ``exp`` is libm's). The
+environment variable ``SMNN_PIN_KERNEL`` chooses: ``auto`` (default: compiled when
+built, else numpy with a warning), ``compiled`` (an error if it was not built) or
+``numpy``. Every result file records the one that ran (``config["kernel"]``).
 """
 
 from __future__ import annotations
@@ -81,6 +84,15 @@ def compiled() -> ModuleType | None:
             )
             _warned = True
         return None
+    return _MODULE
+
+
+def module() -> ModuleType | None:
+    """The built extension whatever is requested, or None.
+
+    For objects that chose it with :func:`compiled` and keep only that choice (a module
+    cannot be copied or pickled with them).
+    """
     return _MODULE
 
 

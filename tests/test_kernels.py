@@ -1,11 +1,15 @@
 """The compiled kernels (smnn_pin._kernels) and the numpy path compute the same loop.
 
 Both implementations run in this process and are compared with each other (never
-with stored numbers). Tolerance 1e-12 of the signal's scale: the two run the same
-floating-point operations in the same order on the same Pinocchio library, so
-they are expected to agree bit for bit; the margin covers only a sin() that may
-round differently in numpy and in libm (the disturbance), on a non-chaotic
-computed-torque loop whose error does not grow.
+with stored numbers). Tolerance 1e-12 of the signal's scale: the plant's two paths
+run the same floating-point operations in the same order on the same Pinocchio
+library, so they are expected to agree bit for bit; the margin covers a sin() that
+may round differently in numpy and in libm (the disturbance), on a non-chaotic
+computed-torque loop whose error does not grow. The SMNN's network sums its
+matrix-vector products in index order where numpy's BLAS may not, and its exp()
+is libm's: a few units in the last place per sample, which the adaptive loops
+below do not amplify past 1e-12 over their short horizons (0.2 s, before their
+chaos shows).
 """
 
 from __future__ import annotations
@@ -15,6 +19,8 @@ import pinocchio as pin
 import pytest
 
 from smnn_pin import kernels
+from smnn_pin.controllers.rbf import RBFEval, evaluate
+from smnn_pin.controllers.smnn import adaptation_rates
 from smnn_pin.dynamics import BatchModel
 from smnn_pin.exceptions import ConfigurationError
 from smnn_pin.plant import Disturbance, Friction, Plant, PlantBatch
@@ -41,8 +47,10 @@ CASES = {
     "continuous": dict(
         robot="double_pendulum_continuous", controller="ct", case=2, horizon=0.3, substep=1e-3
     ),
-    # the adaptive law over a short horizon (before its chaos shows)
+    # the adaptive laws over a short horizon (before their chaos shows)
     "smnn": dict(controller="smnn", case=2, horizon=0.2, seed=3),
+    "practical-ur5": dict(robot="ur5", controller="smnn:practical", horizon=0.2, substep=1e-3, seed=1),
+    "weighted-ur5": dict(robot="ur5", controller="smnn:weighted", horizon=0.2, substep=1e-3, seed=2),
 }
 
 
@@ -107,6 +115,56 @@ def test_compiled_mass_matrices_are_pinocchios():
         want = pin.crba(robot.model, robot.data, qi)
         _close(mi, want)
         assert np.array_equal(mi, mi.T)
+
+
+def _networks(b: int, n_in: int, n_out: int, k: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    W, V = rng.uniform(-1, 1, (b, n_out, k)), rng.uniform(-1, 1, (b, k, n_in))
+    m, s = rng.uniform(-1, 1, (b, k)), rng.uniform(0.5, 1.5, (b, k)) * rng.choice([-1, 1], (b, k))
+    e, S = rng.normal(size=(b, n_in)), rng.normal(size=(b, n_out)) * 3
+    eta = rng.uniform(1, 50, (b, 5))
+    return W, V, m, s, e, S, eta
+
+
+@pytest.mark.parametrize("shape", [(5, 2, 2, 20), (6, 6, 6, 7), (1, 3, 4, 1)])
+def test_compiled_network_and_adaptation_are_the_numpy_ones(shape):
+    """Eq. 8 (output, Jacobian diagonals) and one Euler step of Eqs. 17-20, B networks, both paths."""
+    W, V, m, s, e, S, eta = _networks(*shape)
+    mod = kernels._MODULE
+    fast, slow = evaluate(W, V, m, s, e, mod), evaluate(W, V, m, s, e)
+    for name, a, b in zip(RBFEval._fields, fast, slow):
+        assert a.shape == b.shape, name
+        _close(a, b)
+    assert np.abs(slow.q_s).max() > 1e-3  # not a trivially zero network
+    dt = 1e-3
+    params = [a.copy() for a in (W, V, m, s)]
+    mod.rbf_adapt(*params, S, e, slow.q, slow.q_v, slow.q_m, slow.q_s, eta, dt)
+    rates = adaptation_rates(S, e, W, slow, eta)
+    for before, after, rate in zip((W, V, m, s), params, rates):
+        _close(after, before + dt * rate)
+        assert np.abs(after - before).max() > 1e-6  # it adapted
+    # a member's numbers do not depend on the batch it is in
+    i = len(W) - 1
+    one = evaluate(W[i:], V[i:], m[i:], s[i:], e[i:], mod)
+    assert all(np.array_equal(a[0], b[i]) for a, b in zip(one, fast))
+
+
+def test_the_network_kernel_rejects_bad_arrays_with_a_clear_error():
+    W, V, m, s, e, S, eta = _networks(3, 2, 2, 4)
+    mod = kernels._MODULE
+    ev = evaluate(W, V, m, s, e)
+    with pytest.raises(ValueError, match="e: wrong shape"):
+        mod.rbf_evaluate(W, V, m, s, e[:, :1])
+    with pytest.raises(ValueError, match="W: must be a numpy array with 3 axes"):
+        mod.rbf_evaluate(W[0], V, m, s, e)
+    with pytest.raises(ValueError, match="W: must be a writable C-contiguous float64 array"):
+        mod.rbf_adapt(np.asfortranarray(W), V, m, s, S, e, ev.q, ev.q_v, ev.q_m, ev.q_s, eta, 1e-3)
+    frozen = s.copy()
+    frozen.flags.writeable = False
+    with pytest.raises(ValueError, match="s: must be a writable"):
+        mod.rbf_adapt(W, V, m, frozen, S, e, ev.q, ev.q_v, ev.q_m, ev.q_s, eta, 1e-3)
+    with pytest.raises(ValueError, match="eta: wrong shape"):
+        mod.rbf_adapt(W, V, m, s, S, e, ev.q, ev.q_v, ev.q_m, ev.q_s, eta[:, :4], 1e-3)
 
 
 def test_the_kernel_rejects_bad_arrays_with_a_clear_error():

@@ -14,6 +14,7 @@ their diagonals as (k,) vectors:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import ModuleType
 from typing import NamedTuple
 
 import numpy as np
@@ -42,7 +43,14 @@ class RBFEval(NamedTuple):
     q_s: np.ndarray
 
 
-def evaluate(W: np.ndarray, V: np.ndarray, m: np.ndarray, s: np.ndarray, e: np.ndarray) -> RBFEval:
+def evaluate(
+    W: np.ndarray,
+    V: np.ndarray,
+    m: np.ndarray,
+    s: np.ndarray,
+    e: np.ndarray,
+    compiled: ModuleType | None = None,
+) -> RBFEval:
     """Output and Jacobian diagonals of B networks at inputs ``e`` (B, n_in) (Eq. 8).
 
     Args:
@@ -51,7 +59,11 @@ def evaluate(W: np.ndarray, V: np.ndarray, m: np.ndarray, s: np.ndarray, e: np.n
         m: Centres (B, k).
         s: Widths (B, k).
         e: Inputs (B, n_in).
+        compiled: :mod:`smnn_pin._kernels` to evaluate there (one call; the same operations,
+            equal to rounding, see :mod:`smnn_pin.kernels`), or None for this numpy code.
     """
+    if compiled is not None:
+        return RBFEval(*compiled.rbf_evaluate(W, V, m, s, e))
     x = matvec(V, e)
     d = x - m
     inv_s2 = 1.0 / (s * s)

@@ -30,6 +30,7 @@ from typing import Any, Collection
 
 import numpy as np
 
+from .. import kernels
 from ..checks import positive_joint_vector
 from ..dynamics import matvec
 from ..exceptions import ConfigurationError, ShapeError
@@ -178,6 +179,8 @@ class SMNN(Controller):
         self._last_s = np.zeros((b, n))
         self._n_clamped = np.zeros(b, dtype=int)
         self.s_clamped_total = np.zeros(b, dtype=int)
+        # the network's implementation (compiled or numpy, smnn_pin.kernels), chosen per run
+        self._net_compiled = kernels.compiled() is not None
 
     @property
     def net(self) -> RBFNetwork:
@@ -221,7 +224,7 @@ class SMNN(Controller):
     def _law(self, e: np.ndarray, de: np.ndarray) -> np.ndarray:
         """U = W Q(V e) + Us (Eq. 10) for this sample; keeps what the next update needs."""
         s_vec = self.sliding_surface(e, de)
-        ev = evaluate(self.W, self.V, self.m, self.s, e)
+        ev = evaluate(self.W, self.V, self.m, self.s, e, kernels.module() if self._net_compiled else None)
         u = ev.y + self.robust_term(s_vec)  # Eq. 10: U = W Q(V e) + Us
         self._p_e, self._p_s = e, s_vec
         self._p_q, self._p_qv, self._p_qm, self._p_qs = ev.q, ev.q_v, ev.q_m, ev.q_s
@@ -232,18 +235,26 @@ class SMNN(Controller):
         """Explicit Euler step of int e, W, V, m, s, eps with the previous sample's values."""
         assert self._p_e is not None
         e, s_vec = self._p_e, self._p_s
-        ev = RBFEval(self._p_q, self._p_q, self._p_q, self._p_qv, self._p_qm, self._p_qs)
-        d_w, d_v, d_m, d_s = adaptation_rates(s_vec, e, self.W, ev, self._eta)
-        self.W += dt * d_w
-        self.V += dt * d_v
-        self.m += dt * d_m
-        self.s += dt * d_s
+        if self._net_compiled:  # the same Euler step of Eqs. 17-20, in one call
+            kernels.module().rbf_adapt(  # type: ignore[union-attr]
+                self.W, self.V, self.m, self.s, s_vec, e,
+                self._p_q, self._p_qv, self._p_qm, self._p_qs, self._eta, dt,
+            )  # fmt: skip
+        else:
+            ev = RBFEval(self._p_q, self._p_q, self._p_q, self._p_qv, self._p_qm, self._p_qs)
+            d_w, d_v, d_m, d_s = adaptation_rates(s_vec, e, self.W, ev, self._eta)
+            self.W += dt * d_w
+            self.V += dt * d_v
+            self.m += dt * d_m
+            self.s += dt * d_s
         small = np.abs(self.s) < self._s_min[:, None]  # width guard (see module docstring)
-        self._n_clamped = small.sum(axis=1)
         if small.any():
+            self._n_clamped = small.sum(axis=1)
             floor = np.broadcast_to(self._s_min[:, None], self.s.shape)[small]
             self.s[small] = np.where(self.s[small] < 0, -floor, floor)
             self.s_clamped_total = self.s_clamped_total + self._n_clamped
+        else:
+            self._n_clamped = np.zeros(len(small), dtype=int)
         self.eps = self.eps + dt * self.eps_rate(s_vec)  # Eq. 22
         self.int_e += dt * e
 
