@@ -225,6 +225,7 @@ class PracticalSMNN(SMNN):
             else:
                 limit = positive_joint_vector(torque_limit, robot.nv, "controller torque limit")
             self._limit = limit[None]
+        self._sigma = np.array([self.sigma])  # before SMNN's __init__, whose reset() reads it
         super().__init__(robot, **smnn_options)
         self.fallback_s = None if fallback_s is None else _positive(fallback_s, "fallback_s", "rad/s")
         if self.fallback_s is not None and self._limit is None:
@@ -235,7 +236,6 @@ class PracticalSMNN(SMNN):
         # per-member numbers (an absent option is a neutral value: sigma 0, eps_max inf)
         self._phi = np.array([np.nan if phi is None else phi])
         self._gain = np.array([np.nan if gain is None else gain])
-        self._sigma = np.array([self.sigma])
         self._eps_max = np.array([np.inf if self.eps_max is None else self.eps_max])
         self._aw = np.array([anti_windup])
 
@@ -260,6 +260,7 @@ class PracticalSMNN(SMNN):
         self._in_fb = np.zeros(self.size, dtype=bool)  # the fallback drives
         self._since = np.zeros(self.size)  # last sample the fallback's torque exceeded the limit [s]
         self._held = np.zeros(self.size)  # last sample the SMNN held its sliding mode [s]
+        self._leaky = bool(np.any(self._sigma > 0))  # some member's eps law leaks
 
     # ------------------------------------------------------------------ law
     def layer_width(self) -> np.ndarray:
@@ -277,7 +278,7 @@ class PracticalSMNN(SMNN):
         if self.boundary == "fixed":
             return self.eps[:, None] * np.clip(s_vec / self._phi[:, None], -1.0, 1.0)
         eps = self.eps[:, None]
-        return np.clip(self._gain[:, None] * s_vec, -eps, eps)
+        return np.minimum(np.maximum(self._gain[:, None] * s_vec, -eps), eps)  # np.clip's values, faster
 
     def eps_rate(self, s_vec: np.ndarray) -> np.ndarray:
         """Eps' (B,): eta5 ||S||_1 or eta5 ||S - phi sat(S / phi)||_1, minus sigma eps."""
@@ -285,9 +286,8 @@ class PracticalSMNN(SMNN):
             rate = super().eps_rate(s_vec)
         else:
             rate = self._eta[:, 4] * np.maximum(np.abs(s_vec) - self.layer_width()[:, None], 0.0).sum(axis=1)
-        leaky = self._sigma > 0
-        if leaky.any():
-            rate = np.where(leaky, rate - self._sigma * self.eps, rate)
+        if self._leaky:
+            rate = np.where(self._sigma > 0, rate - self._sigma * self.eps, rate)
         return rate
 
     def scale_torque(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -339,11 +339,16 @@ class PracticalSMNN(SMNN):
     ) -> np.ndarray:
         """The torques (B, nv) after the fallback's switch (module docstring); freezes the laws it drives."""
         assert self._limit is not None
-        s_max = np.abs(self._last_s).max(axis=1)
-        fb_s = self._fb_s
         tau_ct = computed_torque(self.dynamics, q, v, e, de, ref.ddqm, self._kd, self._kp)
         limit = self._limit  # a member array: (B, nv), the shape of tau
         ct_saturated = (np.abs(tau_ct) > limit).any(axis=1)
+        if not (ct_saturated.any() or self._in_fb.any() or (self._scale < 1.0).any()):
+            # nothing can trigger and nobody is in the fallback: every member holds its sliding
+            # mode (what the general rules below give in this case, in fewer operations)
+            self._held = np.full(len(tau), t)
+            return tau
+        s_max = np.abs(self._last_s).max(axis=1)
+        fb_s = self._fb_s
         self._since = np.where(ct_saturated, t, self._since)
         off = ~self._in_fb
         trigger = ((self._scale < 1.0) & (s_max > fb_s)) | (ct_saturated & (s_max > 0.25 * fb_s))
@@ -371,12 +376,12 @@ class PracticalSMNN(SMNN):
 
     def log_values(self, names: Collection[str]) -> dict[str, np.ndarray]:
         """This sample's signals (B, ...)."""
-        return {
-            **super().log_values(names),
-            "scale": self._scale,
-            "phi": self.layer_width(),
-            "fallback": self._in_fb.astype(float),
-        }
+        out = {**super().log_values(names), "scale": self._scale}
+        if "phi" in names:
+            out["phi"] = self.layer_width()
+        if "fallback" in names:
+            out["fallback"] = self._in_fb.astype(float)
+        return out
 
     def config(self) -> dict[str, Any]:
         """SMNN's configuration plus every practical option."""
