@@ -10,7 +10,7 @@ from __future__ import annotations
 import pytest
 
 from smnn_pin.controllers import REGISTRY
-from smnn_pin.studies.digits import CHAOTIC_CONTROLLERS, sig
+from smnn_pin.studies.digits import CHAOTIC_CONTROLLERS, ZOO_NOTE, ZOO_SENSITIVE_CONTROLLERS, sig
 
 
 def test_paper_table_shows_chaotic_studies_with_two_digits():
@@ -40,6 +40,8 @@ def test_paper_table_shows_chaotic_studies_with_two_digits():
 
 def test_every_chaotic_name_is_a_controller():
     assert CHAOTIC_CONTROLLERS <= set(REGISTRY)
+    assert ZOO_SENSITIVE_CONTROLLERS <= set(REGISTRY)
+    assert not ZOO_SENSITIVE_CONTROLLERS & CHAOTIC_CONTROLLERS
 
 
 @pytest.mark.parametrize(
@@ -84,3 +86,33 @@ def test_zoo_field_table_rows_and_digits():
     assert "5.63e-02 / 5.63e-02" in ct and "baseline" in ct
     assert "1.71e-03" in sli and "beats CT (x32.9, x32.9)" in sli
     assert "3.8e-04 / 3.8e-04" in smnn and "beats CT (x150, x150)" in smnn
+
+
+def test_zoo_tables_show_the_practical_smnn_with_two_digits_and_say_why():
+    """The zoo's practical SMNN rows move with rounding (digits.ZOO_NOTE): 2 digits, and the note."""
+    from smnn_pin.studies.zoo.rows import compare_to_ct
+    from smnn_pin.studies.zoo.table import format_field_table, format_summary_table
+
+    def row(controller, rms):
+        return {
+            "robot": "ur10",
+            "case": 2,
+            "controller": controller,
+            "phases": [[0.0, 2.0], [2.0, 6.0], [6.0, 10.0]],
+            "rms_error": [0.1, rms, rms],
+            "rms_torque_ratio": 0.5,
+            "peak_torque_ratio": 1.0,
+            "chattering_ratio": 0.001,
+            "diverged": False,
+            "t_end": 10.0,
+        }
+
+    rows = [row("ct", 0.0563), row("practical", 0.0123456)]
+    compare_to_ct(rows)
+    field = format_field_table(rows)
+    line = next(x for x in field.splitlines() if "practical SMNN" in x)
+    assert "0.012 / 0.012" in line and "1.23e-02" not in line  # 3 digits would be 1.23e-02
+    assert ZOO_NOTE in field and "chaotic closed loops" not in field  # no relay column here
+    assert ZOO_NOTE not in format_field_table([rows[0]])
+    summary = format_summary_table(rows, keys=("ct", "practical"))
+    assert ZOO_NOTE in summary and "0.012 / 0.012" in summary

@@ -20,6 +20,18 @@ the arm. When the reference filter's sums were reordered (a 1e-14 change), such 
 SMC, Slotine-Li and the practical SMNN moved by up to 5 % and Slotine-Li's lost count at
 Ts = 5 ms went from 6/12 to 3/12; the note under each table says so.
 
+On the zoo's arms, the practical SMNN is sensitive too. Its seed-0 runs, each against a
+twin whose payload mass was changed by 1e-12 relative (at 2 s; the paper's arm, whose
+payload its rules set, not measured), moved their RMS errors after 2 s by more than 1e-4
+on 7 of 14 robot/case rows. The largest were 61 % on UR10 Case 1, which rides its torque
+limit, and 430 % on so101 Case 2, which stays far inside it (no sample scaled, the
+fallback never drove; what amplifies rounding there is not established). CT, SMC and
+Slotine-Li moved by less than 1e-11, except SMC on kinova (6e-4) and Slotine-Li on UR10
+Case 1, where it diverges (2 %). So the zoo's tables show the practical SMNN's column
+with :data:`CHAOTIC_DIGITS` (:data:`ZOO_SENSITIVE_CONTROLLERS`, :data:`ZOO_NOTE`). On the
+paper's arm its rows did not move when its network's implementation changed (a few
+units in the last place per sample), and keep :data:`STABLE_DIGITS` there.
+
 So a table shows :data:`STABLE_DIGITS` significant digits of a stable run's numbers
 and :data:`CHAOTIC_DIGITS` of a chaotic run's, and says so under the table.
 """
@@ -44,6 +56,19 @@ CHAOTIC_NOTE = (
     "machine to 1e-12 while the torque stays inside its limit; a run that rides a torque limit or "
     "loses the arm amplifies rounding too (a 1e-14 change of the reference moved such rows by up "
     "to 5 % and changed their lost counts)."
+)
+
+
+#: Registry names of the controllers whose zoo runs are not reproducible to STABLE_DIGITS
+#: (module docstring): shown with CHAOTIC_DIGITS in the zoo's tables.
+ZOO_SENSITIVE_CONTROLLERS = frozenset({"smnn:practical"})
+#: The sentence under a zoo table, after :data:`CHAOTIC_NOTE`.
+ZOO_NOTE = (
+    "On these arms the practical SMNN's rows show 2 significant digits as well: against a twin run "
+    "whose payload mass differs by 1e-12, its RMS errors after 2 s moved by more than 1e-4 on 7 of "
+    "14 rows, by 61 % on UR10 Case 1 (at its torque limit) and by 430 % on so101 Case 2 (far inside "
+    "it); CT, SMC and Slotine-Li moved by less than 1e-11, except SMC on "
+    "kinova (6e-4) and Slotine-Li on UR10 Case 1 (2 %, where it diverges)."
 )
 
 

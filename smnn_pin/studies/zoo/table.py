@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Sequence
 
-from ..digits import CHAOTIC_DIGITS, CHAOTIC_NOTE, is_chaotic, sig
+from ..digits import CHAOTIC_DIGITS, CHAOTIC_NOTE, ZOO_NOTE, ZOO_SENSITIVE_CONTROLLERS, is_chaotic, sig
 from .spec import CONTROLLERS, FINE_SUBSTEP
 
 #: Column key -> registry name (``smnn-rule`` -> ``smnn:weighted``).
@@ -12,8 +12,21 @@ _REGISTRY_NAMES = {c.key: c.controller for c in CONTROLLERS}
 
 
 def _chaotic(key: str) -> bool:
-    """True for a column whose closed loop is chaotic (:mod:`~smnn_pin.studies.digits`)."""
-    return is_chaotic(_REGISTRY_NAMES.get(key, key))
+    """True for a column shown with CHAOTIC_DIGITS (:mod:`~smnn_pin.studies.digits`).
+
+    A chaotic closed loop, or a controller whose zoo runs rounding moves.
+    """
+    name = _REGISTRY_NAMES.get(key, key)
+    return is_chaotic(name) or name in ZOO_SENSITIVE_CONTROLLERS
+
+
+def _notes(keys: Sequence[str]) -> list[str]:
+    """The notes under a zoo table with these columns."""
+    names = {_REGISTRY_NAMES.get(k, k) for k in keys}
+    notes = ["", CHAOTIC_NOTE] if any(is_chaotic(n) for n in names) else []
+    if names & ZOO_SENSITIVE_CONTROLLERS:
+        notes += ["", ZOO_NOTE]
+    return notes
 
 
 def _num(x: float | None, fmt: str = ".2e", chaotic: bool = False) -> str:
@@ -94,8 +107,7 @@ def format_summary_table(
                     verdict += f" ({_ratios(r.get('vs_ct', []), ch)})"
                 cells.append(verdict)
         lines.append("| " + " | ".join(cells) + " |")
-    if any(_chaotic(key) for key in keys):
-        lines += ["", CHAOTIC_NOTE]
+    lines += _notes(keys)
     return "\n".join(lines) + "\n"
 
 
@@ -144,7 +156,7 @@ def format_field_table(rows: Sequence[dict[str, Any]]) -> str:
                 status,
             ]
             lines.append("| " + " | ".join(cells) + " |")
-    lines += ["", CHAOTIC_NOTE]
+    lines += _notes([r["controller"] for r in rows])
     return "\n".join(lines) + "\n"
 
 
