@@ -4,14 +4,12 @@
 source, URDF path and sha256, locked joints with their values, gravity,
 end-effector frame, package folders, home posture) from which
 :func:`rebuild_robot` makes the same model again, and ``versions`` of every
-package the run used. :func:`rerun` runs a recorded scenario again.
+package the run used (:func:`smnn_pin.versions.versions`). :func:`rerun` runs a recorded scenario again.
 """
 
 from __future__ import annotations
 
-import importlib.metadata
 import json
-import sys
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -20,23 +18,6 @@ import numpy as np
 
 from .exceptions import ConfigurationError
 from .robot import Robot, load_robot
-
-#: Packages whose versions a record lists (those that can change a run's numbers).
-VERSIONED = ("pin", "numpy", "scipy", "ruckig", "toppra", "example-robot-data", "matplotlib")
-
-
-def versions() -> dict[str, str]:
-    """Versions of smnn_pin, Python and :data:`VERSIONED` (``"absent"`` when not installed)."""
-    out = {"python": sys.version.split()[0]}
-    for name in ("smnn_pin", *VERSIONED):
-        try:
-            out[name] = importlib.metadata.version(name)
-        except importlib.metadata.PackageNotFoundError:
-            out[name] = "absent"
-    import pinocchio
-
-    out["pinocchio"] = pinocchio.__version__
-    return out
 
 
 def locked_values(robot: Robot) -> dict[str, Any]:

@@ -349,7 +349,8 @@ def run(scenario: Scenario, *, raise_on_divergence: bool = False, sensor: Any = 
     Returns:
         The result, its ``config`` holding the scenario and the scaling rules.
     """
-    from .records import recorded_scenario, robot_record, versions
+    from .records import recorded_scenario, robot_record
+    from .versions import versions
 
     built = build(scenario)
     if sensor is None and scenario.sensor is not None:

@@ -15,7 +15,6 @@ is the same loop with B > 1, so a batch member is its single run, bit for bit.
 
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass, field
 from typing import Any, Collection, Protocol, Sequence
@@ -27,6 +26,7 @@ from .controllers.base import Controller
 from .exceptions import ConfigurationError, ShapeError, SimulationDiverged
 from .plant import Plant, PlantBatch
 from .references import Reference, RefSample, RefTrajectory
+from .versions import versions
 
 
 class Sensor(Protocol):
@@ -97,21 +97,6 @@ class SimulationResult:
     def nv(self) -> int:
         """Number of joints."""
         return int(self.v.shape[1])
-
-
-def _versions() -> dict[str, str]:
-    import matplotlib
-    import pinocchio
-
-    from . import __version__
-
-    return {
-        "smnn_pin": __version__,
-        "pinocchio": pinocchio.__version__,
-        "numpy": np.__version__,
-        "matplotlib": matplotlib.__version__,
-        "python": sys.version.split()[0],
-    }
 
 
 def check_times(horizon: float, ts: float, substep: float) -> tuple[int, int]:
@@ -455,7 +440,7 @@ def simulate(
         "ts": ts,
         "substep": substep,
         "divergence_limit": divergence_limit,
-        "versions": _versions(),
+        "versions": versions(),
         "kernel": kernels.active(),
     }
     if extra_config:

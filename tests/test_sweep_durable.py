@@ -418,3 +418,34 @@ def test_real_robots_still_load_and_locking_massless_fingers_is_the_way_out():
         load_robot("bravo7_gripper")
     fingers = ("bravo_finger1_joint", "bravo_finger2_joint")
     assert load_robot("bravo7_gripper", locked_joints=fingers).nv >= 6
+
+
+def test_sweep_records_its_software_and_resume_refuses_other_software(tmp_path, reference, capsys):
+    """sweep.json names the package versions and kernel; resuming with others would mix two builds."""
+    import json
+
+    from smnn_pin import kernels
+    from smnn_pin.versions import versions
+
+    recorded = json.loads((reference / "sweep.json").read_text())["software"]
+    assert recorded == {"versions": versions(), "kernel": kernels.active()}
+    assert recorded["versions"]["pinocchio"] and recorded["kernel"] in ("compiled", "numpy")
+    out = tmp_path / "sw"
+    shutil.copytree(reference, out)
+    before = (out / "runs.csv").read_text()
+    meta = json.loads((out / "sweep.json").read_text())
+    meta["software"] = {**recorded, "kernel": "numpy" if recorded["kernel"] == "compiled" else "compiled"}
+    meta["software"]["versions"] = {**recorded["versions"], "numpy": "1.0.0"}
+    (out / "sweep.json").write_text(json.dumps(meta))
+    assert main([*SWEEP_ARGS, "--workers", "1", "--out", str(out), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"Cannot resume in {out}: its rows were computed by other software (" in err
+    assert f"kernel {meta['software']['kernel']} there, {recorded['kernel']} here" in err
+    assert f"numpy 1.0.0 there, {recorded['versions']['numpy']} here" in err
+    assert (out / "runs.csv").read_text() == before  # nothing touched
+    # a folder from before the software was recorded resumes as before
+    del meta["software"]
+    (out / "sweep.json").write_text(json.dumps(meta))
+    assert main([*SWEEP_ARGS, "--workers", "1", "--out", str(out), "--resume"]) == 0
+    assert f"{N_RUNS} found in {out}" in capsys.readouterr().out
+    assert json.loads((out / "sweep.json").read_text())["software"] == recorded

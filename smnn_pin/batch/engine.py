@@ -23,7 +23,8 @@ from ..metrics import compute_metrics
 from ..plant import PlantBatch
 from ..scenario import Built, Scenario
 from ..sensors import JointSensor, make_sensor
-from ..simulate import Lockstep, SimulationResult, _versions, check_times, member_result
+from ..simulate import Lockstep, SimulationResult, check_times, member_result
+from ..versions import versions
 from .members import MemberResult, RobotCache, _MetricsView, unbatchable_reason
 from .pools import model_key
 
@@ -187,7 +188,7 @@ def _run(builts: Sequence[Built], threads: int, limit: float, record: str) -> li
                 "ts": ts,
                 "substep": h,
                 "divergence_limit": limit,
-                "versions": _versions(),
+                "versions": versions(),
                 "kernel": plants.kernel,
                 "scenario": sc.to_dict(),
                 "rules": built.rules,

@@ -73,9 +73,11 @@ def write_outputs(
     """Write ``runs.csv``, ``summary.md``, ``summary.json``, ``sweep.json`` and the plots into ``out``.
 
     ``sweep.json`` records the sweep, its id (``sweep_id``, for resuming), what
-    ran it, and whether every run has a row (``complete``).
+    ran it (``executor``; ``software``: package versions and kernel of this process,
+    which local workers inherit), and whether every run has a row (``complete``).
     """
     from ...results import write_json
+    from ...versions import software
     from .store import sweep_id as make_sweep_id
 
     out = Path(out)
@@ -95,6 +97,7 @@ def write_outputs(
             "complete": result.complete,
             "rows": len(result.rows),
             "executor": result.executor,
+            "software": software(),
             "wall_time_s": result.wall_time_s,
         },
     )

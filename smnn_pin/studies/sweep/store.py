@@ -13,7 +13,9 @@ to its end, was interrupted, or was resumed.
   read whole (cut off mid-write, damaged) is moved to ``OUT/parts/dropped/``
   and reported, never half-read, and its runs are run again on resume.
 * :func:`prepare`: the folder rules: a new sweep needs an empty or new folder;
-  ``resume`` needs the same sweep (``OUT/sweep.json``) and reuses its parts.
+  ``resume`` needs the same sweep (``OUT/sweep.json``) run by the same software
+  (package versions and kernel, :func:`smnn_pin.versions.software`: otherwise its
+  table would mix rows of two builds) and reuses its parts.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from typing import Any, Iterable, Sequence
 
 from ...exceptions import ConfigurationError
 from ...results import _clean, check_writable
+from ...versions import software
 from .spec import Run, Sweep
 
 #: Subfolder of the parts.
@@ -146,18 +149,36 @@ def _differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
     return out
 
 
+def _software_differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """What differs between two :func:`~smnn_pin.versions.software` records."""
+    out = []
+    if old.get("kernel") != new.get("kernel"):
+        out.append(f"kernel {old.get('kernel')} there, {new.get('kernel')} here")
+    old_v, new_v = old.get("versions", {}), new.get("versions", {})
+    for key in sorted(set(old_v) | set(new_v)):
+        if old_v.get(key) != new_v.get(key):
+            out.append(f"{key} {old_v.get(key)} there, {new_v.get(key)} here")
+    return out
+
+
 def prepare(out: Path, sweep: Sweep, resume: bool) -> str:
     """Check the folder for this sweep and write its ``sweep.json``; returns the sweep id.
+
+    ``sweep.json`` records the software that runs the sweep (``software``: package
+    versions and kernel). A folder written before that was recorded resumes as before.
 
     Raises:
         ConfigurationError: ``out`` cannot be written; ``out`` is not empty and
             ``resume`` is off; ``resume`` on a folder of another sweep (the
-            message lists what differs) or of something that is not a sweep.
+            message lists what differs), of the same sweep run by other software
+            (the message lists the versions or kernel that differ) or of something
+            that is not a sweep.
     """
     from ...results import write_json
 
     out = Path(out)
     sid = sweep_id(sweep)
+    here = software()
     nonempty = out.is_dir() and any(out.iterdir())
     if out.exists() and not out.is_dir():
         raise ConfigurationError(f"The output folder {out} is a file")
@@ -181,8 +202,16 @@ def prepare(out: Path, sweep: Sweep, resume: bool) -> str:
                 + ("; ".join(diff[:4]) or "another description")
                 + "); use another --out"
             )
+        if "software" in old:
+            diff = _software_differences(old["software"], here)
+            if diff:
+                raise ConfigurationError(
+                    f"Cannot resume in {out}: its rows were computed by other software ("
+                    + "; ".join(diff[:4])
+                    + "), so the table would mix two builds; use another --out, or the same software"
+                )
     check_writable(out)
-    write_json(out / SWEEP_FILE, {**sweep.to_dict(), "sweep_id": sid, "complete": False})
+    write_json(out / SWEEP_FILE, {**sweep.to_dict(), "sweep_id": sid, "complete": False, "software": here})
     return sid
 
 
