@@ -449,3 +449,35 @@ def test_sweep_records_its_software_and_resume_refuses_other_software(tmp_path, 
     assert main([*SWEEP_ARGS, "--workers", "1", "--out", str(out), "--resume"]) == 0
     assert f"{N_RUNS} found in {out}" in capsys.readouterr().out
     assert json.loads((out / "sweep.json").read_text())["software"] == recorded
+
+
+def test_resume_runs_again_the_runs_that_raised_and_keeps_the_others(tmp_path, monkeypatch, capsys):
+    """A run that raised is not a result: resume tries it again; the table then has its metrics."""
+    real = execute_mod.run_task
+    calls = []
+
+    def flaky(task):
+        calls.extend(r.scenario.seed for r in task.runs)
+        if any(r.scenario.seed == 3 for r in task.runs):
+            raise ValueError("boom in seed 3")
+        return real(task)
+
+    monkeypatch.setattr(execute_mod, "run_task", flaky)
+    small = Sweep(_sweep_object().base.with_(horizon=0.1), {"seed": (2, 3, 4)})
+    out = tmp_path / "sw"
+    first = run_sweep(small, out=out, workers=1, progress=False)
+    assert [r["error"] for r in first.rows] == ["", "ValueError: boom in seed 3", ""]
+    calls.clear()
+
+    def counted(task):
+        calls.extend(r.scenario.seed for r in task.runs)
+        return real(task)
+
+    monkeypatch.setattr(execute_mod, "run_task", counted)
+    again = run_sweep(small, out=out, workers=1, progress=False, resume=True)
+    assert calls == [3]  # only the run that raised
+    assert "1 run(s) with an error row run again (run 1: ValueError: boom in seed 3)" in capsys.readouterr().err
+    assert again.resumed == 2 and [r["error"] for r in again.rows] == ["", "", ""]
+    assert again.rows[1]["rms_e"] > 0 and not again.rows[1]["diverged"]
+    assert [r["rms_e"] for r in again.rows[::2]] == [r["rms_e"] for r in first.rows[::2]]  # kept, not rerun
+    assert [r["error"] for r in read_table(out / "runs.csv")] == ["", "", ""]

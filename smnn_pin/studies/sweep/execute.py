@@ -11,8 +11,9 @@ pieces sized to finish in about :data:`PIECE_SECONDS` (measured as the sweep
 goes), so that an interrupt loses little running work. With ``out``, every
 finished piece is written at once as a Parquet part
 (:mod:`~smnn_pin.studies.sweep.store`), ``resume=True`` runs only the runs
-whose ids have no row yet, and the table, summary and plots are built from the
-parts. On SIGINT or SIGTERM it kills its workers, writes the table and summary
+whose ids have no row yet or only a row with an error (a run that raised is
+tried again; one that diverged is a result and is kept), and the table, summary
+and plots are built from the parts. On SIGINT or SIGTERM it kills its workers, writes the table and summary
 of what finished and raises :class:`~smnn_pin.exceptions.Interrupted` with the
 count kept and the way to resume.
 
@@ -381,7 +382,8 @@ def run_sweep(
             :mod:`~smnn_pin.studies.sweep.store`) and to write the outputs in
             (:func:`~smnn_pin.studies.sweep.outputs.write_outputs`). It must be
             new or empty unless ``resume``.
-        resume: Reuse the rows already in ``out`` (same sweep only) and run the rest.
+        resume: Reuse the rows already in ``out`` (same sweep only) and run the rest,
+            the runs whose row is an error included.
         plots: Write the PNG plots into ``out``.
         piece_seconds: Target wall time of one piece of work [s] (with ``out``;
             without it, nothing is streamed and the planned tasks run whole).
@@ -416,6 +418,15 @@ def run_sweep(
         for note in notes:
             print(f"smnn-pin sweep: {note}", file=sys.stderr)
         done = store.select(stored, runs, ids)
+        retry = sorted(n for n, row in done.items() if row.get("error"))
+        if retry:
+            print(
+                f"smnn-pin sweep: {len(retry)} run(s) with an error row run again (run {retry[0]}: "
+                f"{done[retry[0]]['error']})",
+                file=sys.stderr,
+            )
+            for n in retry:
+                del done[n]
     resumed = len(done)
     todo = [r for r in runs if r.run not in done]
     start = time.perf_counter()

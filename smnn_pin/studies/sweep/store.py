@@ -216,11 +216,16 @@ def prepare(out: Path, sweep: Sweep, resume: bool) -> str:
 
 
 def select(rows: Iterable[dict[str, Any]], runs: Sequence[Run], ids: Sequence[str]) -> dict[int, dict]:
-    """The stored rows of these runs, by run number (a row counts only if its id is the run's)."""
+    """The stored rows of these runs, by run number (a row counts only if its id is the run's).
+
+    A run tried again after an error has both rows: the one without an error wins.
+    """
     by_id = {i: run.run for run, i in zip(runs, ids)}
     out: dict[int, dict[str, Any]] = {}
     for row in rows:
         n = by_id.get(row.get("run_id", ""))
         if n is not None and row.get("run") == n:
+            if n in out and row.get("error") and not out[n].get("error"):
+                continue
             out[n] = row
     return out
