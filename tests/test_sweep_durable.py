@@ -439,7 +439,8 @@ def test_sweep_records_its_software_and_resume_refuses_other_software(tmp_path, 
     (out / "sweep.json").write_text(json.dumps(meta))
     assert main([*SWEEP_ARGS, "--workers", "1", "--out", str(out), "--resume"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and f"Cannot resume in {out}: its rows were computed by other software (" in err
+    assert err.count("\n") == 1
+    assert f"Cannot resume in {out}: its rows were computed by other software (" in err
     assert f"kernel {meta['software']['kernel']} there, {recorded['kernel']} here" in err
     assert f"numpy 1.0.0 there, {recorded['versions']['numpy']} here" in err
     assert (out / "runs.csv").read_text() == before  # nothing touched
@@ -476,7 +477,8 @@ def test_resume_runs_again_the_runs_that_raised_and_keeps_the_others(tmp_path, m
     monkeypatch.setattr(execute_mod, "run_task", counted)
     again = run_sweep(small, out=out, workers=1, progress=False, resume=True)
     assert calls == [3]  # only the run that raised
-    assert "1 run(s) with an error row run again (run 1: ValueError: boom in seed 3)" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "1 run(s) with an error row run again (run 1: ValueError: boom in seed 3)" in err
     assert again.resumed == 2 and [r["error"] for r in again.rows] == ["", "", ""]
     assert again.rows[1]["rms_e"] > 0 and not again.rows[1]["diverged"]
     assert [r["rms_e"] for r in again.rows[::2]] == [r["rms_e"] for r in first.rows[::2]]  # kept, not rerun
