@@ -10,7 +10,7 @@ Figures, each printed next to the single-run loop measured in this process:
    Pinocchio calls alone (4 ABA per substep, one RNEA per sample) in a plain loop;
 4. an SMNN batch against the CT batch, 1 thread (target: within 1.5x);
 5. a 32-run ``smnn:practical`` sweep against a 32-run CT sweep, same robot and
-   scenario, local executor, best of 3 alternating pairs (target <= 1.5x; every row
+   scenario, local executor, best of 5 alternating pairs (target <= 1.5x; every row
    must say mode = batch);
 6. a 100-seed sweep of the paper's SMNN scenario (two-link arm, Case 2,
    h = 0.1 ms, 10 s) on this machine's cores, local executor (target <= 20 s),
@@ -19,7 +19,7 @@ Figures, each printed next to the single-run loop measured in this process:
 The machine is shared and has 2 cores: figures are noisy. Asserts nothing.
 
     .venv/bin/python benchmarks/bench_batch.py [--horizon 10] [--batch 256] [--seeds 100]
-        [--sweep-runs 32] [--sweep-repeat 3] [--omp-wait passive|active|default]
+        [--sweep-runs 32] [--sweep-repeat 5] [--omp-wait passive|active|default]
 
 libgomp reads OMP_WAIT_POLICY when Pinocchio is imported, so ``--omp-wait``
 (default ``passive``) is applied before any import of Pinocchio.
@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import time
 
@@ -41,7 +42,7 @@ def parse() -> argparse.Namespace:
     p.add_argument("--sweep-horizon", type=float, default=10.0, help="paper SMNN sweep run length [s]")
     p.add_argument("--omp-wait", choices=["passive", "active", "default"], default="passive")
     p.add_argument("--sweep-runs", type=int, default=32, help="runs of the practical-vs-CT sweeps")
-    p.add_argument("--sweep-repeat", type=int, default=3, help="alternating pairs of those sweeps (best of)")
+    p.add_argument("--sweep-repeat", type=int, default=5, help="alternating pairs of those sweeps (best of)")
     return p.parse_args()
 
 
@@ -126,14 +127,18 @@ def main() -> None:
     t_sm_single = single(smnn, 1)
     print(f"  (single-run loop, SMNN       {t_sm_single:8.4f} s/run)")
 
-    def sweep_time(controller: str) -> tuple[float, set[str]]:
-        sweep = Sweep(ct.with_(controller=controller), {"seed": tuple(range(args.sweep_runs))})
+    def sweep_time(controller: str, horizon: float | None = None) -> tuple[float, set[str]]:
+        base = ct.with_(controller=controller, horizon=horizon or ct.horizon)
+        sweep = Sweep(base, {"seed": tuple(range(args.sweep_runs))})
         start = time.perf_counter()
         table = run_sweep(sweep, workers=1, progress=False)
         return time.perf_counter() - start, {row["mode"] for row in table.rows}
 
-    # The two sweeps alternate, best of --sweep-repeat each: on a shared host a single pair
-    # can land on either side of the target (measured 1.4-1.9 for one unchanged build).
+    # The two sweeps alternate, best of --sweep-repeat each: the shared host's speed moves by
+    # tens of percent within seconds (CPU time moves with wall time: it is not waiting), so a
+    # single pair lands on either side of the target (1.2-1.9 measured for one unchanged build).
+    for name in ("ct", "smnn:practical"):  # warm-up: the first sweep of a process loads the robot
+        sweep_time(name, horizon=0.05)
     ct_times, pr_times = [], []
     for _ in range(args.sweep_repeat):
         t, ct_modes = sweep_time("ct")
@@ -142,6 +147,7 @@ def main() -> None:
         pr_times.append(t)
     t_ct_sweep, t_pr_sweep = min(ct_times), min(pr_times)
     spread = ", ".join(f"{p / c:.2f}" for c, p in zip(ct_times, pr_times))
+    median = statistics.median(p / c for c, p in zip(ct_times, pr_times))
     print(
         f"UR5, {args.horizon:g} s, {args.sweep_runs}-run sweeps (seeds), 1 worker, "
         f"best of {args.sweep_repeat} alternating pairs"
@@ -149,8 +155,9 @@ def main() -> None:
     print(f"  CT sweep                     {t_ct_sweep:8.2f} s       modes {sorted(ct_modes)}")
     print(
         f"  smnn:practical sweep         {t_pr_sweep:8.2f} s       modes {sorted(pr_modes)}"
-        f"   {t_pr_sweep / t_ct_sweep:5.2f}x the CT sweep   target <= 1.5   (pairs: {spread})"
+        f"   {t_pr_sweep / t_ct_sweep:5.2f}x the CT sweep (best / best)   target <= 1.5"
     )
+    print(f"  pairs, back to back            {spread}   median {median:.2f}")
 
     paper = Scenario(controller="smnn", case=2, horizon=args.sweep_horizon, substep=1e-4)
     t_paper = single(paper, 1)
