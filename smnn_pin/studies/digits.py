@@ -25,7 +25,9 @@ twin whose payload mass was changed by 1e-12 relative (at 2 s; the paper's arm, 
 payload its rules set, not measured), moved their RMS errors after 2 s by more than 1e-4
 on 7 of 14 robot/case rows. The largest were 61 % on UR10 Case 1, which rides its torque
 limit, and 430 % on so101 Case 2, which stays far inside it (no sample scaled, the
-fallback never drove; what amplifies rounding there is not established). CT, SMC and
+fallback never drove): there the wrist roll oscillates by 0.4 rad RMS from the payload on,
+eps at its bound of 300, and whether it settles after the disturbance at 6 s (to 0.002
+rad, or only to 0.05-0.13 rad) is what a 1e-12 change decides. CT, SMC and
 Slotine-Li moved by less than 1e-11, except SMC on kinova (6e-4) and Slotine-Li on UR10
 Case 1, where it diverges (2 %). So the zoo's tables show the practical SMNN's column
 with :data:`CHAOTIC_DIGITS` (:data:`ZOO_SENSITIVE_CONTROLLERS`, :data:`ZOO_NOTE`). On the
