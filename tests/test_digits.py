@@ -58,25 +58,27 @@ def test_significant_digits(x, digits, text):
     assert sig(x, digits) == text
 
 
+def _zoo_row(controller, rms, robot="ur5", case=1, peak=0.7):
+    """A zoo table row with RMS error ``rms`` on both phases after 2 s."""
+    return {
+        "robot": robot,
+        "case": case,
+        "controller": controller,
+        "phases": [[0.0, 2.0], [2.0, 6.0], [6.0, 10.0]],
+        "rms_error": [0.1, rms, rms],
+        "rms_torque_ratio": 0.5,
+        "peak_torque_ratio": peak,
+        "chattering_ratio": 0.001,
+        "diverged": False,
+        "t_end": 10.0,
+    }
+
+
 def test_zoo_field_table_rows_and_digits():
     from smnn_pin.studies.zoo.rows import compare_to_ct
     from smnn_pin.studies.zoo.table import format_field_table
 
-    def row(controller, rms):
-        return {
-            "robot": "ur5",
-            "case": 1,
-            "controller": controller,
-            "phases": [[0.0, 2.0], [2.0, 6.0], [6.0, 10.0]],
-            "rms_error": [0.1, rms, rms],
-            "rms_torque_ratio": 0.5,
-            "peak_torque_ratio": 0.7,
-            "chattering_ratio": 0.001,
-            "diverged": False,
-            "t_end": 10.0,
-        }
-
-    rows = [row("ct", 0.0563), row("slotine-li", 0.00171), row("smnn", 0.000381)]
+    rows = [_zoo_row("ct", 0.0563), _zoo_row("slotine-li", 0.00171), _zoo_row("smnn", 0.000381)]
     compare_to_ct(rows)
     lines = format_field_table(rows).splitlines()
     ct, sli, smnn = (
@@ -93,21 +95,10 @@ def test_zoo_tables_show_the_practical_smnn_with_two_digits_and_say_why():
     from smnn_pin.studies.zoo.rows import compare_to_ct
     from smnn_pin.studies.zoo.table import format_field_table, format_summary_table
 
-    def row(controller, rms):
-        return {
-            "robot": "ur10",
-            "case": 2,
-            "controller": controller,
-            "phases": [[0.0, 2.0], [2.0, 6.0], [6.0, 10.0]],
-            "rms_error": [0.1, rms, rms],
-            "rms_torque_ratio": 0.5,
-            "peak_torque_ratio": 1.0,
-            "chattering_ratio": 0.001,
-            "diverged": False,
-            "t_end": 10.0,
-        }
-
-    rows = [row("ct", 0.0563), row("practical", 0.0123456)]
+    rows = [
+        _zoo_row(c, rms, robot="ur10", case=2, peak=1.0)
+        for c, rms in (("ct", 0.0563), ("practical", 0.0123456))
+    ]
     compare_to_ct(rows)
     field = format_field_table(rows)
     line = next(x for x in field.splitlines() if "practical SMNN" in x)

@@ -136,29 +136,27 @@ def _short(values: Any) -> str:
     return repr(values) if values is not None else "none"
 
 
+def _changed(old: dict[str, Any], new: dict[str, Any]) -> list[tuple[str, Any, Any]]:
+    """(key, old value, new value) of every key whose value differs, in key order."""
+    return [(k, old.get(k), new.get(k)) for k in sorted(set(old) | set(new)) if old.get(k) != new.get(k)]
+
+
 def _differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
-    out = []
-    for key in sorted(set(old.get("axes", {})) | set(new.get("axes", {}))):
-        a, b = old.get("axes", {}).get(key), new.get("axes", {}).get(key)
-        if a != b:
-            out.append(f"axis {key}: {_short(a)} there, {_short(b)} here")
-    base_old, base_new = old.get("base", {}), new.get("base", {})
-    for key in sorted(set(base_old) | set(base_new)):
-        if base_old.get(key) != base_new.get(key):
-            out.append(f"{key}: {base_old.get(key)!r} there, {base_new.get(key)!r} here")
-    return out
+    """What differs between two sweeps' descriptions (axes, then base scenario)."""
+    out = [
+        f"axis {k}: {_short(a)} there, {_short(b)} here"
+        for k, a, b in _changed(old.get("axes", {}), new.get("axes", {}))
+    ]
+    return out + [
+        f"{k}: {a!r} there, {b!r} here" for k, a, b in _changed(old.get("base", {}), new.get("base", {}))
+    ]
 
 
 def _software_differences(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
     """What differs between two :func:`~smnn_pin.versions.software` records."""
-    out = []
-    if old.get("kernel") != new.get("kernel"):
-        out.append(f"kernel {old.get('kernel')} there, {new.get('kernel')} here")
-    old_v, new_v = old.get("versions", {}), new.get("versions", {})
-    for key in sorted(set(old_v) | set(new_v)):
-        if old_v.get(key) != new_v.get(key):
-            out.append(f"{key} {old_v.get(key)} there, {new_v.get(key)} here")
-    return out
+    kernel = _changed({"kernel": old.get("kernel")}, {"kernel": new.get("kernel")})
+    versions = _changed(old.get("versions", {}), new.get("versions", {}))
+    return [f"{k} {a} there, {b} here" for k, a, b in kernel + versions]
 
 
 def prepare(out: Path, sweep: Sweep, resume: bool) -> str:
