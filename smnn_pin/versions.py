@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import importlib.metadata
 import sys
 from typing import Any
@@ -11,7 +12,15 @@ VERSIONED = ("pin", "numpy", "scipy", "ruckig", "toppra", "example-robot-data", 
 
 
 def versions() -> dict[str, str]:
-    """Versions of smnn_pin, Python, Pinocchio and :data:`VERSIONED` (``"absent"`` when not installed)."""
+    """Versions of smnn_pin, Python, Pinocchio and :data:`VERSIONED` (``"absent"`` when not installed).
+
+    Looked up once per process (some 8 ms: a batch records them for every member), a new dict each call.
+    """
+    return dict(_lookup())
+
+
+@functools.cache
+def _lookup() -> dict[str, str]:
     out = {"python": sys.version.split()[0]}
     for name in ("smnn_pin", *VERSIONED):
         try:
