@@ -275,3 +275,44 @@ def test_table_csv_is_plain(local, tmp_path):
         "eps_end",
         "diverged",
     } <= set(header)
+
+
+def test_a_sweep_over_a_cartesian_path_reports_the_end_effector_error(tmp_path):
+    """A user's end-effector path: every row has the end effector's error, as run() gives it."""
+    import numpy as np
+
+    from smnn_pin.metrics import compute_metrics
+    from smnn_pin.motion import CartesianPath
+    from smnn_pin.robot import load_robot
+    from smnn_pin.scenario import Scenario, run
+    from smnn_pin.studies.sweep import Sweep, run_sweep, summarize
+
+    ur5 = load_robot("ur5")
+    center = ur5.frame_position(ur5.q_home)
+    t = np.linspace(0.0, 1.0, 51)
+    pos = center + 0.03 * np.column_stack([np.cos(2 * np.pi * t) - 1.0, np.sin(2 * np.pi * t), 0 * t])
+    path = tmp_path / "circle.csv"
+    np.savetxt(path, np.column_stack([t, pos]), delimiter=",", header="t,x,y,z", comments="")
+    base = Scenario(
+        robot="ur5",
+        reference=CartesianPath.from_csv(path),
+        horizon=0.6,
+        substep=1e-3,
+        payload_time=0.3,
+        disturbance_time=None,
+    )
+    sweep = Sweep(base, {"controller": ("ct", "smnn:practical"), "seed": (0, 1)})
+    result = run_sweep(sweep, workers=1, progress=False)
+    assert [r["mode"] for r in result.rows] == ["batch"] * 4
+    for row in result.rows:
+        assert 0 < row["ee_rms"] <= row["ee_max"] < 0.05 and row["ee_rms_p0"] > 0 and row["ee_rms_p1"] > 0
+    # the same numbers as the run done alone (same process: bit for bit)
+    alone = compute_metrics(run(base.with_(controller="smnn:practical", seed=1)), [0.0, 0.6])["phases"][0]
+    assert (
+        result.rows[3]["ee_rms"] == alone["ee_rms_error"]
+        and result.rows[3]["ee_max"] == alone["ee_max_error"]
+    )
+    assert summarize(result)["by_controller"]["ct"]["ee_rms"]["median"] == result.rows[0]["ee_rms"]
+    # a joint-space sweep has no end-effector columns
+    plain = run_sweep(Sweep(base.with_(reference="sinusoid"), {"seed": (0,)}), workers=1, progress=False)
+    assert "ee_rms" not in plain.rows[0]

@@ -14,6 +14,9 @@ a row per run:
   [2, 6), [6, 10]): ``rms_e_p{i}`` (RMS over joints of the per-joint RMS error)
   and ``max_e_p{i}`` (largest |e| over joints), and the per-joint values
   ``..._j{j}``; the same over the whole run: ``rms_e``, ``max_e``;
+* for a Cartesian path (``--cartesian``): the end effector's position error [m]
+  per phase, ``ee_rms_p{i}`` and ``ee_max_p{i}``, and over the whole run,
+  ``ee_rms`` and ``ee_max`` (summarised too);
 * ``rms_tau``, ``peak_tau``, ``chattering`` (RMS over joints, max over joints,
   mean over joints of the per-joint values) and per joint;
 * ``eps_end``: the SMNN bound eps at the end of the run (eps(10) for a 10 s

@@ -4,8 +4,9 @@
 disturbance times inside the horizon) and :func:`make_row` turns the run's
 per-phase and whole-run metrics into its row: axis values, controller, seed,
 mode, the per-phase and whole-run errors, torque, chattering, eps at the end,
-divergence and wall time, over joints and per joint (the columns are listed
-in :mod:`smnn_pin.studies.sweep`).
+divergence and wall time, over joints and per joint, and for a Cartesian path
+the end-effector position errors (the columns are listed in
+:mod:`smnn_pin.studies.sweep`).
 """
 
 from __future__ import annotations
@@ -65,6 +66,10 @@ def make_row(run: Run, metrics: Mapping[str, Any], whole: Mapping[str, Any], mod
     whole_phase = whole["phases"][0]
     row["rms_e"] = _rms_over(whole_phase["rms_error"])
     row["max_e"] = _max_over(whole_phase["max_abs_error"])
+    if "ee_rms_error" in whole_phase:  # a Cartesian path: the end effector's position error [m]
+        for i, ph in enumerate(metrics["phases"]):
+            row[f"ee_rms_p{i}"], row[f"ee_max_p{i}"] = _num(ph["ee_rms_error"]), _num(ph["ee_max_error"])
+        row["ee_rms"], row["ee_max"] = _num(whole_phase["ee_rms_error"]), _num(whole_phase["ee_max_error"])
     row["rms_tau"] = _rms_over(metrics["rms_torque"])
     row["peak_tau"] = _max_over(metrics["peak_torque"])
     chat = [_num(c) for c in metrics["chattering"]]

@@ -49,9 +49,17 @@ def _robot_cache() -> Any:
     return _ROBOTS
 
 
-def _rows_of(run: Run, result: Any, mode: str) -> dict[str, Any]:
-    from ...metrics import compute_metrics
+def _cartesian(built: Any) -> bool:
+    """True if the run follows a Cartesian path (its row then has end-effector errors)."""
+    return getattr(built.reference, "ee_target", None) is not None
 
+
+def _rows_of(run: Run, result: Any, mode: str, built: Any = None) -> dict[str, Any]:
+    from ...metrics import compute_metrics
+    from ...scenario import end_effector_logs
+
+    if built is not None and _cartesian(built):
+        result = end_effector_logs(result, built)
     metrics = compute_metrics(result, phase_bounds(run.scenario))
     whole = compute_metrics(result, [0.0, float(run.scenario.horizon)])
     return make_row(run, metrics, whole, mode)
@@ -74,7 +82,7 @@ def _single_row(run: Run, robots: Any, built: Any = None) -> dict[str, Any]:
         if err.result is None:
             raise
         result = err.result
-    return _rows_of(run, result, "single")
+    return _rows_of(run, result, "single", built)
 
 
 def run_task(task: Task) -> list[dict[str, Any]]:
@@ -91,8 +99,15 @@ def run_task(task: Task) -> list[dict[str, Any]]:
         else:
             rows.append(_single_row(run, robots, built))
     if members:
-        results = simulate_batch([b for _, b in members], threads=task.threads, robots=robots)
-        rows.extend(_rows_of(run, res.record, "batch") for (run, _), res in zip(members, results))
+        # a Cartesian path's end-effector error needs q, which only full records keep
+        full = any(_cartesian(b) for _, b in members)
+        results = simulate_batch(
+            [b for _, b in members], threads=task.threads, robots=robots, record="full" if full else "metrics"
+        )
+        rows.extend(
+            _rows_of(run, res.result if full else res.record, "batch", built)
+            for (run, built), res in zip(members, results)
+        )
     return sorted(rows, key=lambda r: r["run"])
 
 
