@@ -58,7 +58,7 @@ def _rows_of(run: Run, result: Any, mode: str, built: Any = None) -> dict[str, A
     from ...metrics import compute_metrics
     from ...scenario import end_effector_logs
 
-    if built is not None and _cartesian(built):
+    if built is not None:  # a Cartesian path's end-effector logs (other runs: unchanged)
         result = end_effector_logs(result, built)
     metrics = compute_metrics(result, phase_bounds(run.scenario))
     whole = compute_metrics(result, [0.0, float(run.scenario.horizon)])
