@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 LOCK := requirements.lock
 # The extras `make test` and `make demo` install (and `make lock` pins).
-EXTRAS := test dev docs build
+EXTRAS := test dev docs build mujoco tune
 OUT ?= out/paper
 
 .PHONY: demo test lint docs bench clean chromium lock
