@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from tolerances import assert_at_least
 
 from smnn_pin.controllers import REGISTRY, SlidingMode, SlotineLi, make_controller
 from smnn_pin.controllers.slotine_li import (
@@ -156,7 +157,10 @@ def test_projection_mass_and_physical(two_link):
             j[:3, :3] = 0.5 * np.trace(i_o) * np.eye(3) - i_o
             j[:3, 3] = j[3, :3] = p[1:4]
             j[3, 3] = p[0]
-            assert np.linalg.eigvalsh(j).min() >= 1e-6 * (1 - 1e-9)
+            # the projection clips at delta = 1e-6 exactly; what comes back went through its eigh,
+            # its reconstruction u max(w, delta) u^T and this eigvalsh: three 4 x 4 computations
+            w = np.linalg.eigvalsh(j)
+            assert_at_least(w.min(), 1e-6, n=3 * 4, scale=np.abs(w).max(), what="smallest eigenvalue")
     # the arm's point masses sit on the boundary (J of rank 1): moved by about delta only
     np.testing.assert_allclose(phys[1, :10], keep[1, :10], rtol=0, atol=1e-5)
     assert np.abs(phys[1, 10:20] - keep[1, 10:20]).max() > 0.1  # the inconsistent one really moved
