@@ -23,7 +23,9 @@ flagged; the others go on.
 
 Modules: :mod:`~smnn_pin.batch.members` (batch keys, :func:`unbatchable_reason`,
 :class:`RobotCache`, :class:`MemberResult`), :mod:`~smnn_pin.batch.pools`
-(:func:`model_key`, one ``pin.ModelPool`` per true model) and
+(:func:`model_key`, one ``pin.ModelPool`` per true model),
+:mod:`~smnn_pin.batch.robustness` (a run against its twin with a 1e-9 heavier
+payload: ``simulate_batch(..., robustness=True)``) and
 :mod:`~smnn_pin.batch.engine` (:func:`simulate_batch`). The engine reads its own
 ``smnn_pin.batch.engine.MIN_COLUMNS``.
 """
@@ -34,9 +36,11 @@ from .engine import MIN_COLUMNS, RECORD_MODES, default_threads, simulate_batch
 from .members import MemberResult, RobotCache, batch_key, chunks_by_key, robot_key, unbatchable_reason
 from .pools import _Pools as _Pools  # private, but tests spy on it here
 from .pools import model_key
+from .robustness import PERTURBATION, payload_twin, relative_change, rms_after, robustness
 
 __all__ = [
     "MIN_COLUMNS",
+    "PERTURBATION",
     "RECORD_MODES",
     "MemberResult",
     "RobotCache",
@@ -44,6 +48,10 @@ __all__ = [
     "chunks_by_key",
     "default_threads",
     "model_key",
+    "payload_twin",
+    "relative_change",
+    "rms_after",
+    "robustness",
     "robot_key",
     "simulate_batch",
     "unbatchable_reason",

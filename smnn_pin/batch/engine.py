@@ -27,6 +27,8 @@ from ..simulate import Lockstep, SimulationResult, check_times, member_result
 from ..versions import versions
 from .members import MemberResult, RobotCache, _MetricsView, unbatchable_reason
 from .pools import model_key
+from .robustness import payload_event, payload_twin
+from .robustness import robustness as robustness_of
 
 #: What a batch records: ``metrics`` (e, tau and eps, enough for
 #: :func:`~smnn_pin.metrics.compute_metrics`) or ``full`` (a whole
@@ -58,6 +60,7 @@ def simulate_batch(
     record: str = "metrics",
     divergence_limit: float = 1e3,
     robots: RobotCache | None = None,
+    robustness: bool = False,
 ) -> list[MemberResult]:
     """Run scenarios in lockstep; each member gives the numbers of its single run.
 
@@ -72,6 +75,9 @@ def simulate_batch(
             :class:`~smnn_pin.simulate.SimulationResult`).
         divergence_limit: As in :func:`~smnn_pin.simulate.simulate`.
         robots: Robot cache used to build scenarios (default: a fresh one).
+        robustness: Also run each member's twin (its payload mass times 1 + 1e-9) in this
+            batch and set each result's ``robustness``
+            (:mod:`~smnn_pin.batch.robustness`); the twins' own results are not returned.
 
     Returns:
         One :class:`MemberResult` per member, in order.
@@ -93,7 +99,19 @@ def simulate_batch(
         reason = unbatchable_reason(built.scenario, built)
         if reason is not None:
             raise ConfigurationError(f"Scenario cannot be batched: {reason}")
-    return _run(builts, int(threads), float(divergence_limit), record)
+    if not robustness:
+        return _run(builts, int(threads), float(divergence_limit), record)
+    twins = [payload_twin(b) for b in builts]
+    extra = [robots.build(tw) for tw in twins if tw is not None]
+    results = _run([*builts, *extra], int(threads), float(divergence_limit), record)
+    own, rest = results[: len(builts)], iter(results[len(builts) :])
+    for res, built, twin in zip(own, builts, twins):
+        found = payload_event(built)
+        if twin is None or found is None:
+            res.robustness = float("nan")
+        else:
+            res.robustness = robustness_of(res.record, next(rest).record, found[0])
+    return own
 
 
 def _run(builts: Sequence[Built], threads: int, limit: float, record: str) -> list[MemberResult]:

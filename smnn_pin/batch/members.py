@@ -104,12 +104,16 @@ class MemberResult:
             config), usable as a :class:`~smnn_pin.simulate.SimulationResult`
             by the functions of :mod:`smnn_pin.metrics`.
         result: The whole run when recorded with ``record="full"``, else None.
+        robustness: With ``simulate_batch(..., robustness=True)``: the relative change of the
+            RMS error after the payload in the member's twin run
+            (:mod:`~smnn_pin.batch.robustness`); else None.
     """
 
     scenario: Scenario | None
     metrics: dict[str, Any]
     record: SimulationResult
     result: SimulationResult | None = None
+    robustness: float | None = None
 
     @property
     def diverged(self) -> bool:

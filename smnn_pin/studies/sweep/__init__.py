@@ -21,6 +21,10 @@ a row per run:
   mean over joints of the per-joint values) and per joint;
 * ``eps_end``: the SMNN bound eps at the end of the run (eps(10) for a 10 s
   horizon; empty for controllers without one);
+* with ``Sweep(robustness=True)`` (``--robustness``): ``robustness``, the relative
+  change of the RMS error after the payload when the payload mass changes by 1e-9,
+  from a twin run in the same batch (:mod:`smnn_pin.batch.robustness`; ``inf`` if
+  only one of the two diverged, empty without a payload);
 * ``diverged``, ``divergence``, ``t_end``, ``wall_time_s`` (a batch member's is
   its share of the batch's loop time);
 * ``run_id`` (a hash of the run's full scenario, the same on any machine) and

@@ -53,7 +53,11 @@ def sweep_from_args(args: argparse.Namespace) -> Sweep:
     for axis in ("case", "reference", "ts"):  # a single value is part of the base, not an axis
         if len(axes.get(axis, ())) == 1:
             del axes[axis]
-    return Sweep(scenario_from_args(base_args), {k: tuple(v) for k, v in axes.items()})
+    return Sweep(
+        scenario_from_args(base_args),
+        {k: tuple(v) for k, v in axes.items()},
+        robustness=bool(getattr(args, "robustness", False)),
+    )
 
 
 def resume_command(args: argparse.Namespace) -> str:
@@ -125,6 +129,12 @@ def add_cli(subparsers: Any) -> None:
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: the cores)")
     p.add_argument("--threads", type=int, default=None, help="threads per batch (default: 1 per worker)")
     p.add_argument("--batch-size", type=int, default=MAX_BATCH, help=f"largest batch (default {MAX_BATCH})")
+    p.add_argument(
+        "--robustness",
+        action="store_true",
+        help="a robustness column: relative change of each run's RMS error after the payload when its "
+        "payload mass changes by 1e-9 (a twin run in the same batch: twice the runs)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="no PNG plots")
     p.add_argument(

@@ -448,7 +448,13 @@ def run_sweep(
                     ex = make_executor(executor, workers=workers, threads=threads)
                     try:
                         described = ex.describe()
-                        tasks = plan(todo, slots=ex.slots, batch_size=batch_size, threads=ex.threads)
+                        tasks = plan(
+                            todo,
+                            slots=ex.slots,
+                            batch_size=batch_size,
+                            threads=ex.threads,
+                            robustness=sweep.robustness,
+                        )
                         seconds = piece_seconds if out is not None else math.inf  # nothing to stream
                         ex.run(_Feeder(tasks, seconds, batch_size), on_done)
                     finally:

@@ -120,6 +120,9 @@ class Sweep:
         base: The scenario every run starts from.
         axes: Axis name -> values, in the order the product is taken
             (the last axis varies fastest). Names: :data:`AXES`.
+        robustness: Give each row a ``robustness`` column: the relative change of its RMS
+            error after the payload when the payload mass changes by 1e-9, from a twin run in
+            the same batch (:mod:`smnn_pin.batch.robustness`; twice the runs).
 
     Raises:
         ConfigurationError: Unknown axis (lists the valid ones), no values,
@@ -128,6 +131,7 @@ class Sweep:
 
     base: Scenario
     axes: dict[str, tuple[Any, ...]] = field(default_factory=dict)
+    robustness: bool = False
 
     def __post_init__(self) -> None:
         from ...controllers import REGISTRY
@@ -195,11 +199,14 @@ class Sweep:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form, for ``sweep.json``."""
-        return {
+        out = {
             "base": self.base.to_dict(),
             "axes": {k: list(v) for k, v in self.axes.items()},
             "runs": self.size,
         }
+        if self.robustness:
+            out["robustness"] = True
+        return out
 
 
 def parse_values(axis: str, text: str) -> list[Any]:

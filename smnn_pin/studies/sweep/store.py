@@ -53,7 +53,7 @@ def run_id(run: Run) -> str:
 def sweep_id(sweep: Sweep) -> str:
     """A sweep's stable id: the same hash over its base scenario and axes."""
     d = sweep.to_dict()
-    return _digest({"base": d["base"], "axes": d["axes"]})
+    return _digest({k: d[k] for k in ("base", "axes", "robustness") if k in d})
 
 
 def _pyarrow() -> Any:

@@ -31,7 +31,8 @@ def _stats(values: Sequence[float]) -> dict[str, float | None]:
 def _metric_names(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     phases = sorted({k for row in rows for k in row if k.startswith("rms_e_p") and "_j" not in k})
     ee = ["ee_rms", "ee_max"] if any("ee_rms" in row for row in rows) else []  # Cartesian paths [m]
-    return [SUMMARY_METRICS[0], *phases, *ee, *SUMMARY_METRICS[1:]]
+    rob = ["robustness"] if any("robustness" in row for row in rows) else []  # Sweep(robustness=True)
+    return [SUMMARY_METRICS[0], *phases, *ee, *SUMMARY_METRICS[1:], *rob]
 
 
 def summarize_rows(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:

@@ -30,11 +30,15 @@ class Task:
         runs: The runs.
         batch: Run them in lockstep (members the engine cannot vectorise still run alone).
         threads: Threads of the batched ABA calls.
+        robustness: Run each run's payload twin too and give its row a ``robustness``
+            column (:mod:`smnn_pin.batch.robustness`); batched runs get their twins in
+            their batch.
     """
 
     runs: tuple[Run, ...]
     batch: bool = True
     threads: int = 1
+    robustness: bool = False
 
 
 _ROBOTS: Any = None  # one robot cache per process (worker processes keep theirs between tasks)
@@ -65,24 +69,41 @@ def _rows_of(run: Run, result: Any, mode: str, built: Any = None) -> dict[str, A
     return make_row(run, metrics, whole, mode)
 
 
-def _single_row(run: Run, robots: Any, built: Any = None) -> dict[str, Any]:
-    """A run done alone (``scenario.run`` with the cached robot)."""
+def _single_result(sc: Any, robots: Any, built: Any = None) -> Any:
+    """A scenario run alone (``scenario.run`` with the cached robot), diverged or not."""
     from ...scenario import run as run_scenario
     from ...simulate import simulate
 
-    sc = run.scenario
     if getattr(sc, "sensor", None) is not None:  # the sensor set-up lives in scenario.run
-        return _rows_of(run, run_scenario(sc), "single")
+        return run_scenario(sc)
     built = built or robots.build(sc)
     try:
-        result = simulate(
+        return simulate(
             built.plant, built.controller, built.reference, horizon=sc.horizon, ts=sc.ts, substep=sc.substep
         )
     except SimulationDiverged as err:
         if err.result is None:
             raise
-        result = err.result
-    return _rows_of(run, result, "single", built)
+        return err.result
+
+
+def _single_row(run: Run, robots: Any, built: Any = None, robustness: bool = False) -> dict[str, Any]:
+    """A run done alone (and its payload twin, with ``robustness``)."""
+    sc = run.scenario
+    built = built or robots.build(sc)
+    result = _single_result(sc, robots, built)
+    row = _rows_of(run, result, "single", None if getattr(sc, "sensor", None) is not None else built)
+    if robustness:
+        from ...batch.robustness import payload_event, payload_twin
+        from ...batch.robustness import robustness as robustness_of
+
+        twin, found = payload_twin(built), payload_event(built)
+        row["robustness"] = (
+            float("nan")
+            if twin is None or found is None
+            else robustness_of(result, _single_result(twin, robots), found[0])
+        )
+    return row
 
 
 def run_task(task: Task) -> list[dict[str, Any]]:
@@ -97,21 +118,33 @@ def run_task(task: Task) -> list[dict[str, Any]]:
         if built is not None and unbatchable_reason(run.scenario, built) is None:
             members.append((run, built))
         else:
-            rows.append(_single_row(run, robots, built))
+            rows.append(_single_row(run, robots, built, task.robustness))
     if members:
         # a Cartesian path's end-effector error needs q, which only full records keep
         full = any(_cartesian(b) for _, b in members)
         results = simulate_batch(
-            [b for _, b in members], threads=task.threads, robots=robots, record="full" if full else "metrics"
+            [b for _, b in members],
+            threads=task.threads,
+            robots=robots,
+            record="full" if full else "metrics",
+            robustness=task.robustness,
         )
-        rows.extend(
-            _rows_of(run, res.result if full else res.record, "batch", built)
-            for (run, built), res in zip(members, results)
-        )
+        for (run, built), res in zip(members, results):
+            row = _rows_of(run, res.result if full else res.record, "batch", built)
+            if task.robustness:
+                row["robustness"] = res.robustness
+            rows.append(row)
     return sorted(rows, key=lambda r: r["run"])
 
 
-def plan(runs: Sequence[Run], *, slots: int = 1, batch_size: int = MAX_BATCH, threads: int = 1) -> list[Task]:
+def plan(
+    runs: Sequence[Run],
+    *,
+    slots: int = 1,
+    batch_size: int = MAX_BATCH,
+    threads: int = 1,
+    robustness: bool = False,
+) -> list[Task]:
     """Cut the runs into tasks: lockstep batches of compatible runs, the rest alone.
 
     Runs that may share a batch (same robot, horizon, Ts, h, and a controller the
@@ -125,6 +158,7 @@ def plan(runs: Sequence[Run], *, slots: int = 1, batch_size: int = MAX_BATCH, th
         slots: How many tasks the executor runs at once.
         batch_size: Largest batch.
         threads: Threads per batch (for its batched ABA calls).
+        robustness: Tasks run each run's payload twin too (:attr:`Task.robustness`).
 
     Returns:
         The tasks, in run order of their first run.
@@ -146,9 +180,9 @@ def plan(runs: Sequence[Run], *, slots: int = 1, batch_size: int = MAX_BATCH, th
         n_tasks = max(math.ceil(len(members) / batch_size), min(slots, len(members) // 8 or 1))
         size = math.ceil(len(members) / n_tasks)
         for i in range(0, len(members), size):
-            tasks.append(Task(tuple(members[i : i + size]), True, threads))
+            tasks.append(Task(tuple(members[i : i + size]), True, threads, robustness))
     for members in singles.values():
         size = max(1, min(8, math.ceil(len(members) / (2 * slots))))
         for i in range(0, len(members), size):
-            tasks.append(Task(tuple(members[i : i + size]), False, threads))
+            tasks.append(Task(tuple(members[i : i + size]), False, threads, robustness))
     return sorted(tasks, key=lambda t: t.runs[0].run)
