@@ -11,6 +11,10 @@ per RK4 stage, ``pin.aba`` for a batch of one, ``pin.abaInParallel`` per
 distinct true model for more, see :mod:`smnn_pin.dynamics`). :class:`Plant`
 describes one plant (its robot, friction, disturbance, events, limits); its
 :meth:`Plant.advance` is a batch of one.
+
+:class:`Plant` implements the plant contract :class:`smnn_pin.plants.SampledPlant`
+(``reset(q0, v0)``, ``apply_events(t)``, ``step(t, tau, ts)``, ``state()``): the same
+compiled (or numpy) RK4 as the batch, one member, its state held by the plant.
 """
 
 from __future__ import annotations
@@ -130,7 +134,7 @@ class PayloadEvent:
 
 
 class Plant:
-    """The simulated (true) system.
+    """The simulated (true) system, behind the plant contract :class:`~smnn_pin.plants.SampledPlant`.
 
     Args:
         robot: The *true* robot; the plant takes its own copy. A payload it
@@ -139,10 +143,13 @@ class Plant:
         disturbance: Disturbance torque, or None.
         payload_events: Payload changes in time order.
         torque_limit: None (no limit), ``"urdf"`` (the URDF effort limits), or
-            a scalar / (nv,) limit in [N m]; the applied torque is clipped per joint.
+            a scalar / (nv,) limit in [N m]; the applied torque is clipped per joint
+            (by the control loop, which hands the plant the clipped torque).
+        substep: RK4 step h [s] of :meth:`step` (the contract's one-sample advance);
+            :func:`~smnn_pin.simulate.simulate` and batches take theirs as an argument.
 
     Raises:
-        ConfigurationError: Bad limits or events.
+        ConfigurationError: Bad limits, events or substep.
     """
 
     def __init__(
@@ -153,8 +160,13 @@ class Plant:
         disturbance: Disturbance | None = None,
         payload_events: Sequence[PayloadEvent] = (),
         torque_limit: Any = None,
+        substep: float = 1e-4,
     ):
+        if not (np.isfinite(substep) and substep > 0):
+            raise ConfigurationError(f"substep must be > 0 [s], got {substep}")
         self.robot = robot.copy()
+        self.nq = robot.nq
+        self.substep = float(substep)
         #: Payload the true robot carries at t = 0 (restored by :meth:`reset`).
         self.initial_payload = robot.payload
         self.nv = robot.nv
@@ -187,12 +199,72 @@ class Plant:
             self.torque_limit = positive_joint_vector(torque_limit, self.nv, "torque limit")
         self._next_event = 0
         self._one: PlantBatch | None = None
+        self._q: np.ndarray | None = None
+        self._v: np.ndarray | None = None
+        self._step: tuple[float, Callable[..., Any]] | None = None
 
     # ------------------------------------------------------------------ state
-    def reset(self) -> None:
-        """Back to the start: the initial payload (if any), no event applied."""
+    def reset(self, q0: np.ndarray | None = None, v0: np.ndarray | None = None) -> None:
+        """Back to the start: the initial payload (if any), no event applied; the state (q0, v0).
+
+        Args:
+            q0: Configuration (nq,) at t = 0; None leaves the plant without a state (the
+                batch path holds the states itself).
+            v0: Velocity (nv,) at t = 0; default zero.
+
+        Raises:
+            ShapeError: q0 or v0 of the wrong size.
+        """
         self.robot.set_payload(self.initial_payload)
         self._next_event = 0
+        self._step = None
+        if self._one is not None:
+            self._one.choose_kernel()
+        if q0 is None:
+            self._q = self._v = None
+            return
+        q = np.array(q0, dtype=float)
+        v = np.zeros(self.nv) if v0 is None else np.array(v0, dtype=float)
+        if q.shape != (self.nq,):
+            raise ShapeError("q0", (self.nq,), q.shape)
+        if v.shape != (self.nv,):
+            raise ShapeError("v0", (self.nv,), v.shape)
+        self._q, self._v = q, v
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The state (q (nq,), v (nv,)) now, as copies.
+
+        Raises:
+            ConfigurationError: No state yet (``reset(q0, v0)`` first).
+        """
+        if self._q is None or self._v is None:
+            raise ConfigurationError("The plant has no state yet: call reset(q0, v0) first")
+        return self._q.copy(), self._v.copy()
+
+    def step(self, t: float, tau: np.ndarray, ts: float) -> None:
+        """Advance the state from ``t`` to ``t + ts`` with ``tau`` (nv,) held (RK4 at :attr:`substep`).
+
+        The same call of the compiled kernel (or the same numpy RK4) as a batch of one, so a
+        loop driving this method gets the bits of :func:`~smnn_pin.simulate.simulate`.
+
+        Raises:
+            ConfigurationError: No state yet, or ``ts`` not an integer multiple of the substep.
+            ShapeError: ``tau`` not (nv,).
+        """
+        if self._q is None or self._v is None:
+            raise ConfigurationError("The plant has no state yet: call reset(q0, v0) first")
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.nv,):
+            raise ShapeError("tau", (self.nv,), tau.shape)
+        if self._step is None or self._step[0] != ts:
+            n_sub = int(round(ts / self.substep))
+            if n_sub < 1 or abs(n_sub * self.substep - ts) > 1e-9 * ts:
+                raise ConfigurationError(
+                    f"ts = {ts} s must be an integer multiple of the plant's substep = {self.substep} s"
+                )
+            self._step = (ts, self.batch_of_one().stepper(n_sub, self.substep))
+        q, v, _ = self._step[1](t, self._q[None], self._v[None], tau[None])
+        self._q, self._v = q[0], v[0]
 
     def scheduled_events(self) -> list[tuple[float, str]]:
         """(time, label) of every planned change: payload events and the disturbance switch-on."""
@@ -323,6 +395,10 @@ class PlantBatch:
         """
         for plant in self.plants:
             plant.reset()
+        self.choose_kernel()
+
+    def choose_kernel(self) -> None:
+        """Choose the implementation (:mod:`smnn_pin.kernels`) again; forget the model groups."""
         self._groups = None
         self._compiled = kernels.compiled()
 

@@ -296,6 +296,7 @@ def build(scenario: Scenario, robot: Robot | None = None) -> Built:
         disturbance=disturbance,
         payload_events=events,
         torque_limit=scenario.torque_limit,
+        substep=scenario.substep,
     )
     options = dict(scenario.controller_options)
     controller = make_controller(scenario.controller, nominal, **_with_seed(scenario, options))

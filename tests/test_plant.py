@@ -247,3 +247,55 @@ def test_as_joint_vector():
         as_joint_vector(np.zeros((2, 2)), 2, "x")
     with pytest.raises(ConfigurationError, match=r"^x must be >= 0, got \[1.0, -2.0\]$"):
         as_joint_vector([1, -2], 2, "x")
+
+
+# ---------------------------------------------------------------- the plant contract
+def test_plant_implements_the_contract(two_link):
+    """Plant is a SampledPlant; step() over one sample equals advance() bit for bit, with events."""
+    from smnn_pin.plants import SampledPlant
+
+    events = [PayloadEvent(0.05, Payload(1.0, "tip2"))]
+    dist = Disturbance.create(2, 5.0, 5.0, 0.03)
+    parts = {"friction": Friction.paper_case2(), "disturbance": dist, "payload_events": events}
+    plant, ref = Plant(two_link, substep=H, **parts), Plant(two_link, **parts)
+    assert isinstance(plant, SampledPlant)
+    q0, v0, tau = np.array([0.3, 0.8]), np.array([0.5, -1.0]), np.array([10.0, -3.0])
+    plant.reset(q0, v0)
+    ref.reset()
+    q, v = q0, v0
+    labels = []
+    for k in range(100):  # 0.1 s at Ts = 1 ms: the disturbance switches on, the payload comes
+        t = k * 1e-3
+        labels += plant.apply_events(t)
+        assert ref.apply_events(t) == (["payload 1 kg at tip2"] if k == 50 else [])
+        plant.step(t, tau, 1e-3)
+        q, v = ref.advance(t, q, v, tau, 10, H)  # the stateless one-member advance
+        qs, vs = plant.state()
+        assert np.array_equal(qs, q) and np.array_equal(vs, v)
+    assert labels == ["payload 1 kg at tip2"]
+    qs[:] = 0.0  # state() gives copies
+    assert np.array_equal(plant.state()[0], q)
+    plant.reset(q0, v0)  # back to the start: the initial payload, the events pending again
+    assert plant.robot.payload is None and plant.apply_events(0.05) == ["payload 1 kg at tip2"]
+    assert np.array_equal(plant.state()[0], q0)
+
+
+def test_plant_contract_errors(two_link):
+    """No state before reset(q0, v0); wrong shapes and a Ts that is not a multiple of h are refused."""
+    plant = Plant(two_link, substep=1e-4)
+    with pytest.raises(ConfigurationError, match=r"reset\(q0, v0\) first"):
+        plant.state()
+    with pytest.raises(ConfigurationError, match=r"reset\(q0, v0\) first"):
+        plant.step(0.0, np.zeros(2), 1e-3)
+    with pytest.raises(ShapeError, match="q0"):
+        plant.reset(np.zeros(3))
+    with pytest.raises(ShapeError, match="v0"):
+        plant.reset(np.zeros(2), np.zeros(1))
+    plant.reset(np.zeros(2))
+    assert np.array_equal(plant.state()[1], np.zeros(2))
+    with pytest.raises(ShapeError, match="tau"):
+        plant.step(0.0, np.zeros(3), 1e-3)
+    with pytest.raises(ConfigurationError, match="integer multiple of the plant's substep"):
+        plant.step(0.0, np.zeros(2), 1.5e-4)
+    with pytest.raises(ConfigurationError, match="substep must be > 0"):
+        Plant(two_link, substep=0.0)
