@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+import psutil
 import pytest
 
 from smnn_pin.cli import main
@@ -160,16 +161,40 @@ def changed(a: np.ndarray, b: np.ndarray) -> float:
     return float((np.abs(a - b).max(axis=-1) > 40).mean())
 
 
-def listeners(port: int) -> list[str]:
-    """Local addresses (hex, as in /proc/net/tcp*) listening on ``port``."""
-    found = []
+def tcp_inodes() -> set[int]:
+    """Inodes of every TCP socket in this network namespace (/proc/net/tcp*) that is not closed."""
+    found = set()
     for table in ("/proc/net/tcp", "/proc/net/tcp6"):
         for line in Path(table).read_text().splitlines()[1:]:
-            fields = line.split()
-            address, hex_port = fields[1].rsplit(":", 1)
-            if int(hex_port, 16) == port and fields[3] == "0A":  # 0A: LISTEN
-                found.append(address)
+            found.add(int(line.split()[9]))
+    found.discard(0)  # TIME_WAIT entries own no socket
     return found
+
+
+def owned_listeners(procs: list[psutil.Process]) -> dict[int, tuple[int, str, int]]:
+    """The listening TCP sockets these processes hold: inode -> (pid, address, port).
+
+    A socket is named by its inode, not by its port: once it is closed, another worker may bind
+    the same port number, but never revive the inode.
+    """
+    found = {}
+    for proc in procs:
+        for conn in proc.net_connections(kind="tcp"):
+            if conn.status == psutil.CONN_LISTEN:
+                link = os.readlink(f"/proc/{proc.pid}/fd/{conn.fd}")  # socket:[inode]
+                found[int(link[len("socket:[") : -1])] = (proc.pid, conn.laddr.ip, conn.laddr.port)
+    return found
+
+
+def assert_gone(procs: list[psutil.Process], sockets: dict[int, tuple[int, str, int]]) -> None:
+    """These very processes have exited and the sockets they listened on are closed.
+
+    psutil knows a process by pid and start time, so a reused pid does not count as alive.
+    """
+    _, alive = psutil.wait_procs(procs, timeout=10)
+    assert alive == [], f"still running: {alive}"
+    left = sockets.keys() & tcp_inodes()
+    assert not left, f"sockets still open: {[sockets[i] for i in left]}"
 
 
 def accepts(port: int) -> bool:
@@ -278,12 +303,16 @@ def test_live_server_binds_localhost_only_and_is_gone_after_close():
         assert second.port != server.port  # meshcat picks the next free port
         zmq_port = int(server.zmq_url.rsplit(":", 1)[1])
         assert server.zmq_url.startswith("tcp://127.0.0.1:")
-        for port in (server.port, zmq_port):
-            assert listeners(port) == ["0100007F"]  # 127.0.0.1 only: no 0.0.0.0, no IPv6
+        procs = [psutil.Process(server.process.pid)]
+        procs += procs[0].children(recursive=True)
+        sockets = owned_listeners(procs)
+        # the server's own listening sockets: its web and ZeroMQ ports, on 127.0.0.1 only
+        assert {port for _, _, port in sockets.values()} >= {server.port, zmq_port}
+        assert {ip for _, ip, _ in sockets.values()} == {"127.0.0.1"}  # no 0.0.0.0, no IPv6
         assert accepts(server.port) and server.clients() == 0
         process = server.process
     assert process.poll() is not None and second.process.poll() is not None
-    assert not accepts(server.port) and listeners(server.port) == []
+    assert_gone(procs, sockets)
 
 
 def test_live_viewer_shows_the_run_in_a_browser(browser, paper_result):
@@ -313,13 +342,20 @@ def test_view_stops_its_server_on_ctrl_c(paper_result, tmp_path):
         assert match, "no URL printed"
         port = int(match.group(1))
         assert accepts(port)
+        view = psutil.Process(proc.pid)
+        procs = [view, *view.children(recursive=True)]  # the view and its meshcat server
+        assert len(procs) >= 2
+        sockets = owned_listeners(procs)
+        assert port in {p for _, _, p in sockets.values()}  # the URL's port is one of theirs
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=20) == 130
         assert "the meshcat server is shut down" in proc.stdout.read()
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert not accepts(port) and listeners(port) == []
+    # that process, its children and their sockets are gone (not "port N is free": another
+    # worker may bind the same number meanwhile)
+    assert_gone(procs, sockets)
 
 
 # ---------------------------------------------------------- other robots
