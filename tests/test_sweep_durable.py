@@ -60,17 +60,25 @@ def reference(tmp_path_factory):
 
 
 def _stat(pid):
+    """State, parent, session and start time (clock ticks since boot) of a pid; None once it is gone."""
     try:
         text = Path(f"/proc/{pid}/stat").read_text()
     except OSError:
         return None
     fields = text.rsplit(")", 1)[1].split()
-    return {"state": fields[0], "ppid": int(fields[1]), "session": int(fields[3])}
+    return {"state": fields[0], "ppid": int(fields[1]), "session": int(fields[3]), "start": int(fields[19])}
 
 
-def _alive(pid):
+def _ticks_now():
+    """Now, in the clock ticks since boot that /proc/<pid>/stat's start time counts."""
+    return time.clock_gettime(time.CLOCK_BOOTTIME) * os.sysconf("SC_CLK_TCK")
+
+
+def _alive(proc):
+    """Whether this very process (pid and start time: a reused pid is another one) still runs."""
+    pid, start = proc
     st = _stat(pid)
-    return st is not None and st["state"] != "Z"
+    return st is not None and st["start"] == start and st["state"] != "Z"
 
 
 def _processes():
@@ -78,14 +86,27 @@ def _processes():
 
 
 def _descendants(pid):
+    """This pid's descendants as (pid, start time), so that later checks follow these processes only."""
     procs = _processes()
     out, frontier = [], [pid]
     while frontier:
         parent = frontier.pop()
         kids = [p for p, st in procs.items() if st["ppid"] == parent]
-        out += kids
+        out += [(p, procs[p]["start"]) for p in kids]
         frontier += kids
     return out
+
+
+def _left_in_session(sid, reaped):
+    """Live processes of session ``sid`` started before tick ``reaped`` (the leader's end).
+
+    A process started later may hold sid as its own, reused pid (another worker's session).
+    """
+    return [
+        p
+        for p, st in _processes().items()
+        if st["session"] == sid and st["state"] != "Z" and st["start"] <= reaped
+    ]
 
 
 def _interrupt(out, signum, to_group, argv=None, pattern="parts/part-*.parquet"):
@@ -112,9 +133,10 @@ def _interrupt(out, signum, to_group, argv=None, pattern="parts/part-*.parquet")
         os.kill(proc.pid, signum)
     _, err = proc.communicate(timeout=30)
     took = time.monotonic() - sent
+    reaped = _ticks_now()
     time.sleep(0.2)  # let the kernel reap
     left = [p for p in children if _alive(p)]
-    left += [p for p, st in _processes().items() if st["session"] == proc.pid and st["state"] != "Z"]
+    left += _left_in_session(proc.pid, reaped)
     return proc.returncode, took, left, err
 
 
@@ -164,7 +186,7 @@ def test_a_local_worker_killed_stops_the_sweep_with_one_line_and_keeps_the_rows(
         assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
         time.sleep(0.02)
     children = _descendants(proc.pid)
-    workers = [p for p in children if b"spawn_main" in Path(f"/proc/{p}/cmdline").read_bytes()]
+    workers = [p for p, _ in children if b"spawn_main" in Path(f"/proc/{p}/cmdline").read_bytes()]
     os.kill(workers[0], signal.SIGKILL)  # as the OOM killer would
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 2, err
