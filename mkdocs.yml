@@ -7,7 +7,7 @@ docs_dir: docs
 site_dir: site
 strict: true
 use_directory_urls: false
-# docs/griffe_sphinx_roles.py is a griffe extension of the build, not a page.
+# docs/griffe_sphinx_roles.py (a griffe extension) and docs/mathml_hook.py (a hook) are parts of the build, not pages.
 exclude_docs: |
   *.py
 
@@ -22,6 +22,11 @@ theme:
   palette:
     primary: indigo
 
+# The equations ($...$, $$...$$ in pages and docstrings; pymdownx.arithmatex below) become MathML
+# at build time: no script, nothing fetched; a formula that does not typeset fails the build.
+hooks:
+  - docs/mathml_hook.py
+
 extra_css:
   - stylesheets/extra.css
 
@@ -31,6 +36,8 @@ markdown_extensions:
   - tables
   - toc:
       permalink: true
+  - pymdownx.arithmatex:
+      generic: true
   - pymdownx.details
   - pymdownx.highlight
   - pymdownx.superfences
