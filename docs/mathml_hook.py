@@ -35,6 +35,7 @@ ARITY = {"mfrac": 2, "msub": 2, "msup": 2, "msubsup": 3, "mover": 2, "munder": 2
 NAME = re.compile(r"[A-Za-z]{2,}")  # an operator name: sin, exp, sgn, diag, tr
 OPENING = {"(", "[", "&#x00028;", "&#x0005B;"}
 SOLIDUS = {"/", "&#x0002F;"}  # an ordinary in TeX (m/s^2), an infix operator with spaces in MathML
+BARS = {"|", "&#x0007C;", "&#x02016;"}  # \lvert, \rvert, \lVert, \rVert, \| without \left/\right
 THIN = "0.1667em"
 
 
@@ -49,11 +50,17 @@ def _space_operator_names(element: ElementTree.Element) -> None:
 
     latex2mathml makes ``\cos`` an ``<mi>`` and ``\operatorname{sgn}`` an ``<mo>``, which MathML Core
     spaces as a letter (none) or as an unknown operator (a thick space before a parenthesis).
+
+    A bar written without ``\left``/``\right`` (``\lvert s_j \rvert``) is an operator latex2mathml
+    cannot tell opening from closing; it gets no spaces and keeps its size, as TeX's delimiters do.
     """
     for node in element.iter("mo"):
-        if (node.text or "").strip() in SOLIDUS:
+        text = (node.text or "").strip()
+        if text in SOLIDUS or (text in BARS and node.get("fence") != "true"):
             node.set("lspace", "0")
             node.set("rspace", "0")
+        if text in BARS and node.get("fence") != "true":
+            node.set("stretchy", "false")
     for parent in list(element.iter()):
         if parent.tag in ARITY:
             continue
