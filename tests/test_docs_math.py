@@ -9,6 +9,7 @@ build fail on a bad formula and load nothing from the network.
 
 from __future__ import annotations
 
+import importlib
 import importlib.util
 import logging
 import os
@@ -107,6 +108,9 @@ def test_operator_names_get_thin_spaces_and_the_solidus_none():
     assert tags[sgn - 1][0] == "mspace" and tags[sgn + 1][0] == "mo", "no space between sgn and its '('"
     solidus = [el for el in tree.iter(f"{MATHML}mo") if el.text == "/"]
     assert [(el.get("lspace"), el.get("rspace")) for el in solidus] == [("0", "0")]
+    bars = ElementTree.fromstring(hook.to_mathml(r"\lvert S_j \rvert < \phi_j")).iter(f"{MATHML}mo")
+    spacing = [(el.text, el.get("lspace"), el.get("rspace"), el.get("stretchy")) for el in bars]
+    assert spacing == [("|", "0", "0", "false"), ("|", "0", "0", "false"), ("<", None, None, None)]
 
 
 @pytest.mark.parametrize(
@@ -202,3 +206,48 @@ def test_the_paper_page_writes_its_equations_as_math_and_every_one_typesets(capl
     assert [r.getMessage() for r in caplog.records] == []
     assert len(_maths(html)) > 100
     assert re.findall(r'<span class="math-tag">\((\d+)\)</span>', html) == [str(n) for n in PAPER_NUMBERS]
+
+
+# The controllers' docstrings (rendered in docs/api/controllers.md): their display equations and tags.
+CONTROLLER_TAGS = {
+    "smnn": {"2", "10, 21", "17", "18", "19", "20", "22"},
+    "rbf": {"8"},
+    "computed_torque": {"34"},
+    "weighted": {"17", "21", "22"},
+}
+
+
+def _docstrings(module: ModuleType) -> dict[str, str]:
+    """Docstrings of the module and of what it defines (classes, functions, their methods)."""
+    import inspect
+
+    docs = {module.__name__: module.__doc__ or ""}
+    for name, obj in vars(module).items():
+        if getattr(obj, "__module__", None) != module.__name__:
+            continue
+        docs[f"{module.__name__}.{name}"] = obj.__doc__ or ""
+        if inspect.isclass(obj):
+            for attr, member in vars(obj).items():
+                member = getattr(member, "fget", member)
+                if callable(member) and member.__doc__:
+                    docs[f"{module.__name__}.{name}.{attr}"] = member.__doc__
+    return docs
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["base", "computed_torque", "pd_gravity", "smnn", "rbf", "smc", "weighted", "practical", "slotine_li"],
+)
+def test_the_controllers_docstrings_typeset_and_read_as_plain_text(caplog, name):
+    import inspect
+
+    module = importlib.import_module(f"smnn_pin.controllers.{name}")
+    tags: set[str] = set()
+    for where, doc in _docstrings(module).items():
+        # A non-raw docstring would have turned \tau, \frac, \bar into a tab, a form feed, a backspace.
+        assert not re.search(r"[\t\x08\x0b\x0c\r]", doc), f"{where}: a TeX backslash was read as an escape"
+        with caplog.at_level(logging.WARNING, logger="mkdocs.hooks.mathml"):
+            html = hook.typeset(_html(inspect.cleandoc(doc)), where)
+        tags |= set(re.findall(r'<span class="math-tag">\((.*?)\)</span>', html))
+    assert [r.getMessage() for r in caplog.records] == []
+    assert tags >= CONTROLLER_TAGS.get(name, set()), f"{name}: numbered equations missing"

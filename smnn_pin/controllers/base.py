@@ -86,20 +86,20 @@ class Controller(abc.ABC):
 
     @abc.abstractmethod
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: RefSample) -> np.ndarray:
-        """Torques (B, nv) in [N m] for the measured states of the B members at time ``t``.
+        r"""Torques (B, nv) in [N m] for the measured states of the B members at time ``t``.
 
         Args:
             t: Time in [s] (one clock for all members).
             q: Measured configurations (B, nq).
             v: Measured joint velocities (B, nv).
-            ref: Reference sample (q_d, q_m, q_m', q_m''), each (B, nv) or (1, nv).
+            ref: Reference sample ($q_d, q_m, \dot q_m, \ddot q_m$), each (B, nv) or (1, nv).
 
         Returns:
             The commanded torques (B, nv), a fresh array.
         """
 
     def tracking_error(self, q: np.ndarray, v: np.ndarray, ref: RefSample) -> tuple[np.ndarray, np.ndarray]:
-        """E = q_m - q and e' = q_m' - q' (B, nv), on the configuration manifold."""
+        r"""Errors $e = q_m - q$ and $\dot e = \dot q_m - \dot q$ (B, nv), on the configuration manifold."""
         if self.robot.is_euclidean:
             return ref.qm - q, ref.dqm - v
         robot = self.robot

@@ -23,26 +23,35 @@ def computed_torque(
     kd: np.ndarray,
     kp: np.ndarray,
 ) -> np.ndarray:
-    """Eq. 34 over the member axis: Mbar(q) (q_m'' + kd e' + kp e) + Vbar(q, q') q' + Gbar(q), (B, nv).
+    r"""Eq. 34 over the member axis, (B, nv).
+
+    $$
+    \tau = \bar M(q) \left(\ddot q_m + k_d \dot e + k_p e\right) + \bar V_m(q, \dot q)\, \dot q + \bar G(q)
+    $$
 
     The one implementation of the law: :class:`ComputedTorque`, SMC and the practical SMNN's
-    saturation fallback call it (kd = 2 lam, kp = lam^2). Eq. 34 is inverse dynamics at the
-    acceleration a = q_m'' + kd e' + kp e, so it is one RNEA pass of the nominal model
-    (Mbar a + Vbar q' + Gbar without forming Mbar: the same torque to rounding, and
-    one Pinocchio call instead of CRBA, a matrix product and a second RNEA).
+    saturation fallback call it ($k_d = 2 \lambda$, $k_p = \lambda^2$). Eq. 34 is inverse dynamics
+    at the acceleration $a = \ddot q_m + k_d \dot e + k_p e$, so it is one RNEA pass of the nominal
+    model ($\bar M a + \bar V_m \dot q + \bar G$ without forming $\bar M$: the same torque to
+    rounding, and one Pinocchio call instead of CRBA, a matrix product and a second RNEA).
     """
     return dynamics.rnea(q, v, ddqm + kd * de + kp * e)
 
 
 class ComputedTorque(Controller):
-    """tau = Mbar(q) (q_m'' + 2 lam e' + lam^2 e) + Vbar(q, q') q' + Gbar(q)   (Eq. 34).
+    r"""Computed torque on the nominal model (the paper's baseline, Eq. 34).
 
-    The overbars are the *nominal* model the controller was built with; with
-    the exact model and no disturbance the error obeys e'' + 2 lam e' + lam^2 e = 0.
+    $$
+    \tau = \bar M(q) \left(\ddot q_m + 2 \lambda \dot e + \lambda^2 e\right)
+    + \bar V_m(q, \dot q)\, \dot q + \bar G(q) \tag{34}
+    $$
+
+    The overbars are the *nominal* model the controller was built with; with the exact model
+    and no disturbance the error obeys $\ddot e + 2 \lambda \dot e + \lambda^2 e = 0$.
 
     Args:
         robot: Nominal robot.
-        lam: Bandwidth lam > 0 in [1/s], scalar or (nv,) (paper: 12).
+        lam: Bandwidth $\lambda > 0$ in [1/s], scalar or (nv,) (paper: 12).
 
     Raises:
         ConfigurationError: lam not positive or not finite; ShapeError: wrong shape.

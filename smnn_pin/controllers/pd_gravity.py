@@ -13,11 +13,15 @@ from .base import Controller
 
 
 class PDGravity(Controller):
-    """tau = Kp e + Kd e' + Gbar(q).
+    r"""PD control plus the nominal gravity.
+
+    $$
+    \tau = K_p e + K_d \dot e + \bar G(q)
+    $$
 
     Default gains are inertia-scaled so the same call suits any robot:
-    Kp = lam^2 d, Kd = 2 lam d, with d the diagonal of Mbar at the home posture
-    and lam = 12 1/s (the paper's bandwidth).
+    $K_p = \lambda^2 d$, $K_d = 2 \lambda d$, with $d$ the diagonal of $\bar M$ at the home posture
+    and $\lambda = 12$ 1/s (the paper's bandwidth).
 
     Args:
         robot: Nominal robot.

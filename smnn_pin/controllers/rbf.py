@@ -1,14 +1,20 @@
-"""The RBF network of the SMNN controller (paper Eq. 8).
+r"""The RBF network of the SMNN controller (paper Eq. 8).
 
-    y = W Q(V e),   Q_j = exp(-(x_j - m_j)^2 / s_j^2),   x = V e
+$$
+y = W\, Q(V e), \qquad Q_j = \exp\left(-\frac{(x_j - m_j)^2}{s_j^2}\right), \qquad x = V e \tag{8}
+$$
 
-with V (k, n), W (n_out, k), centres m (k,) and widths s (k,). The three
-Jacobians of Q at the current estimates are diagonal k x k matrices; we keep
+with $V$ (k, n), $W$ (n_out, k), centres $m$ (k,) and widths $s$ (k,). The three
+Jacobians of $Q$ at the current estimates are diagonal $k \times k$ matrices; we keep
 their diagonals as (k,) vectors:
 
-    Q_V = dQ/dx = diag(-2 (x_j - m_j) / s_j^2 Q_j)
-    Q_m = dQ/dm = diag(+2 (x_j - m_j) / s_j^2 Q_j)
-    Q_S = dQ/ds = diag(+2 (x_j - m_j)^2 / s_j^3 Q_j)
+$$
+\begin{align*}
+Q_V &= \frac{\partial Q}{\partial x} = \operatorname{diag}\left(-\frac{2 (x_j - m_j)}{s_j^2} Q_j\right) \\
+Q_m &= \frac{\partial Q}{\partial m} = \operatorname{diag}\left(\frac{2 (x_j - m_j)}{s_j^2} Q_j\right) \\
+Q_S &= \frac{\partial Q}{\partial s} = \operatorname{diag}\left(\frac{2 (x_j - m_j)^2}{s_j^3} Q_j\right)
+\end{align*}
+$$
 """
 
 from __future__ import annotations
@@ -24,15 +30,15 @@ from ..exceptions import ConfigurationError, ShapeError
 
 
 class RBFEval(NamedTuple):
-    """One evaluation of B networks at their inputs e (B, n_in): every array has a leading member axis.
+    r"""One evaluation of B networks at their inputs $e$ (B, n_in): every array has a leading member axis.
 
     Attributes:
-        x: Hidden-layer input V e (B, k).
-        q: Hidden outputs Q (B, k).
-        y: Network output W Q (B, n_out).
-        q_v: Diagonal of Q_V = dQ/dx (B, k).
-        q_m: Diagonal of Q_m = dQ/dm (B, k).
-        q_s: Diagonal of Q_S = dQ/ds (B, k).
+        x: Hidden-layer input $x = V e$ (B, k).
+        q: Hidden outputs $Q$ (B, k).
+        y: Network output $y = W Q$ (B, n_out).
+        q_v: Diagonal of $Q_V = \partial Q / \partial x$ (B, k).
+        q_m: Diagonal of $Q_m = \partial Q / \partial m$ (B, k).
+        q_s: Diagonal of $Q_S = \partial Q / \partial s$ (B, k).
     """
 
     x: np.ndarray
@@ -101,7 +107,7 @@ class RBFNetwork:
 
     @classmethod
     def random(cls, n_in: int, n_hidden: int, n_out: int, rng: np.random.Generator) -> RBFNetwork:
-        """SPEC's initialisation, drawn in this order: W, V, m ~ U(-1, 1), s ~ U(0.5, 1.5)."""
+        """SPEC's initialisation, drawn in this order: $W, V, m$ uniform in (-1, 1), $s$ in (0.5, 1.5)."""
         w = rng.uniform(-1.0, 1.0, size=(n_out, n_hidden))
         v = rng.uniform(-1.0, 1.0, size=(n_hidden, n_in))
         m = rng.uniform(-1.0, 1.0, size=n_hidden)
@@ -114,7 +120,7 @@ class RBFNetwork:
 
     @property
     def n_hidden(self) -> int:
-        """Number of hidden neurons k."""
+        """Number of hidden neurons $k$."""
         return int(self.m.shape[0])
 
     def evaluate(self, e: np.ndarray) -> RBFEval:
@@ -125,5 +131,5 @@ class RBFNetwork:
         return RBFEval(*(a[0] for a in ev))
 
     def output(self, e: np.ndarray) -> np.ndarray:
-        """Y = W Q(V e) (n_out,)."""
+        r"""The network's output $y = W\, Q(V e)$ (n_out,)."""
         return self.evaluate(e).y

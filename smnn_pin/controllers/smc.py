@@ -1,28 +1,35 @@
-"""Classical sliding-mode control on the nominal model, with a boundary layer (no network).
+r"""Classical sliding-mode control on the nominal model, with a boundary layer (no network).
 
-With e = q_m - q and the paper's sliding surface (Eq. 2), per controller sample:
+With $e = q_m - q$ and the paper's sliding surface (Eq. 2), per controller sample:
 
-    S   = e' + 2 lam e + lam^2 int_0^t e
-    tau = Mbar(q) (q_m'' + 2 lam e' + lam^2 e) + Vbar(q, q') q' + Gbar(q) + K sat(S / phi)
+$$
+S = \dot e + 2 \lambda e + \lambda^2 \int_0^t e \, d\sigma
+$$
 
-the computed-torque law (Eq. 34) plus a robust term: sat(x) = clip(x, -1, 1) per joint
-(Slotine's boundary layer), so the switching gain K acts as the linear gain K / phi on S
-inside the layer |S_j| < phi_j and as the bounded relay K sgn(S) outside it.
+$$
+\tau = \bar M(q) \left(\ddot q_m + 2 \lambda \dot e + \lambda^2 e\right) + \bar V_m(q, \dot q)\, \dot q
++ \bar G(q) + K \operatorname{sat}(S / \phi)
+$$
+
+the computed-torque law (Eq. 34) plus a robust term: $\operatorname{sat}(x) = \operatorname{clip}(x, -1, 1)$
+per joint (Slotine's boundary layer), so the switching gain $K$ acts as the linear gain $K / \phi$
+on $S$ inside the layer $\lvert S_j \rvert < \phi_j$ and as the bounded relay $K \operatorname{sgn}(S)$
+outside it.
 
 Defaults, the same for any robot:
 
-* lam = 12 1/s (the paper's);
-* K = kappa diag(Mbar(q_home)) [N m] with kappa = 20 rad/s^2 (``kappa``, or give ``k``
-  in N m directly): the relay can supply 20 rad/s^2 of each joint's home-posture
-  inertia; on the paper's arm K = (200, 46) N m, about three times what its 1 kg payload
-  (20 N m) and Case 2 friction at the sinusoid's peak speed (38 N m) ask of the shoulder.
-  (kappa = 50 halves the error after 2 s there but peaks at 620 N m in the first 0.1 s,
-  where kappa = 20 peaks as computed torque does, 225 N m);
-* phi = 0.5 rad/s (``phi``): inside the layer the gain on S is K / phi =
-  40 diag(Mbar) 1/s, so the S-loop's pole is near -40 1/s, well inside what a
-  1 ms sampled loop tolerates (2 / Ts = 2000 1/s), and no chattering.
+* $\lambda = 12$ 1/s (the paper's);
+* $K = \kappa \operatorname{diag}(\bar M(q_{home}))$ [N m] with $\kappa = 20\ \mathrm{rad/s^2}$
+  (``kappa``, or give ``k`` in N m directly): the relay can supply 20 rad/s^2 of each joint's
+  home-posture inertia; on the paper's arm $K = (200, 46)$ N m, about three times what its 1 kg
+  payload (20 N m) and Case 2 friction at the sinusoid's peak speed (38 N m) ask of the shoulder.
+  ($\kappa = 50$ halves the error after 2 s there but peaks at 620 N m in the first 0.1 s,
+  where $\kappa = 20$ peaks as computed torque does, 225 N m);
+* $\phi = 0.5$ rad/s (``phi``): inside the layer the gain on $S$ is
+  $K / \phi = 40 \operatorname{diag}(\bar M)$ 1/s, so the S-loop's pole is near -40 1/s, well inside
+  what a 1 ms sampled loop tolerates ($2 / T_s = 2000$ 1/s), and no chattering.
 
-The integral of e advances by explicit Euler at Ts after the sample's torque, as in
+The integral of $e$ advances by explicit Euler at $T_s$ after the sample's torque, as in
 the SMNN. The computed-torque part is :func:`~smnn_pin.controllers.computed_torque.computed_torque`,
 the one implementation of Eq. 34; like every controller, the law runs over the
 leading member axis (:mod:`smnn_pin.controllers.base`).
@@ -47,12 +54,13 @@ DEFAULT_PHI = 0.5
 
 
 class SlidingMode(Controller):
-    """Computed torque plus K sat(S / phi) on the paper's S (see the module docstring).
+    r"""Computed torque plus $K \operatorname{sat}(S / \phi)$ on the paper's $S$ (see the module docstring).
 
     Args:
         robot: Nominal robot.
-        lam: Bandwidth lam > 0 [1/s], scalar or (nv,) (paper 12).
-        k: Switching gain K > 0 [N m], scalar or (nv,); default kappa diag(Mbar(q_home)).
+        lam: Bandwidth $\lambda > 0$ [1/s], scalar or (nv,) (paper 12).
+        k: Switching gain $K > 0$ [N m], scalar or (nv,); default
+            $\kappa \operatorname{diag}(\bar M(q_{home}))$.
         kappa: Default K's authority > 0 [rad/s^2] (only without ``k``; default 20).
         phi: Boundary-layer width > 0 [rad/s], scalar or (nv,) (default 0.5).
 
@@ -91,7 +99,7 @@ class SlidingMode(Controller):
         self._last_s = np.zeros((self.size, self.nv))
 
     def sliding_surface(self, e: np.ndarray, de: np.ndarray) -> np.ndarray:
-        """S = e' + 2 lam e + lam^2 int e (the paper's Eq. 2), (B, nv)."""
+        r"""The sliding surface $S = \dot e + 2 \lambda e + \lambda^2 \int e$ (the paper's Eq. 2), (B, nv)."""
         return de + self._kd * e + self._kp * self.int_e
 
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: RefSample) -> np.ndarray:

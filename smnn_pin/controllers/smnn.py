@@ -1,27 +1,47 @@
-"""The sliding-mode neural-network (SMNN) controller of Wai (2003), for n joints.
+r"""The sliding-mode neural-network (SMNN) controller of Wai (2003), for n joints.
 
-Per controller sample t_k (period Ts), with e = q_m - q:
+Per controller sample $t_k$ (period $T_s$), with $e = q_m - q$:
 
-    S   = e' + 2 lam e + lam^2 int_0^t e                    (Eq. 2)
-    U   = W Q(V e) + Us,   Us = eps sgn(S)                   (Eq. 10, 21)
-    tau = Mbar(q) U  (torque map "nominal")  or  U  ("identity")   [assumed, SPEC]
+$$
+S = \dot e + 2 \lambda e + \lambda^2 \int_0^t e \, d\sigma \tag{2}
+$$
 
-and the adaptation laws, advanced by explicit Euler at Ts after the torque is
-computed (so the sample's torque uses the estimates of that sample):
+$$
+U = W\, Q(V e) + U_s, \qquad U_s = \varepsilon \operatorname{sgn}(S) \tag{10, 21}
+$$
 
-    W'   = eta1 S Q^T                                        (Eq. 17)
-    V'   = eta2 Q_V^T W^T S e^T                              (Eq. 18)
-    m'   = eta3 Q_m^T W^T S                                  (Eq. 19)
-    s'   = eta4 Q_S^T W^T S                                  (Eq. 20)
-    eps' = eta5 ||S||_1                                      (Eq. 22)
+and the torque $\tau = \bar M(q)\, U$ (torque map ``nominal``) or $\tau = U$ (``identity``), an
+assumption (SPEC): the paper's proof needs $\tau = M(q)\, U$ and never says how to get it. The
+adaptation laws advance by explicit Euler at $T_s$ after the torque is computed (so the sample's
+torque uses the estimates of that sample):
 
-Widths guard: Q divides by s_j^2, so a width driven to zero would make the
-network undefined. After each update, any |s_j| < ``s_min`` (default 1e-3) is set
+$$
+\dot W = \eta_1\, S\, Q^\top \tag{17}
+$$
+
+$$
+\dot V = \eta_2\, Q_V^\top W^\top S\, e^\top \tag{18}
+$$
+
+$$
+\dot m = \eta_3\, Q_m^\top W^\top S \tag{19}
+$$
+
+$$
+\dot s = \eta_4\, Q_S^\top W^\top S \tag{20}
+$$
+
+$$
+\dot \varepsilon = \eta_5 \left\lVert S \right\rVert_1 \tag{22}
+$$
+
+Widths guard: $Q$ divides by $s_j^2$, so a width driven to zero would make the
+network undefined. After each update, any $\lvert s_j \rvert$ < ``s_min`` (default $10^{-3}$) is set
 to ``s_min`` with its sign kept; the number of widths clamped at each sample is
 logged as ``s_clamped`` (0 in all the paper's runs we made). The literal law
 has no other guard: its torque is what the paper's equations give.
 
-The NN-only ablation (Figs. 8-9) is the same network and laws with Us = 0.
+The NN-only ablation (Figs. 8-9) is the same network and laws with $U_s = 0$.
 """
 
 from __future__ import annotations
@@ -63,17 +83,17 @@ def check_eta(eta: Any) -> np.ndarray:
 def adaptation_rates(
     s_vec: np.ndarray, e: np.ndarray, W: np.ndarray, ev: RBFEval, eta: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Time derivatives of W, V, m, s (Eqs. 17-20) of B networks at their current estimates.
+    r"""Time derivatives of $W, V, m, s$ (Eqs. 17-20) of B networks at their current estimates.
 
     Args:
-        s_vec: Sliding surfaces S (B, n).
-        e: Network inputs e (B, n).
+        s_vec: Sliding surfaces $S$ (B, n).
+        e: Network inputs $e$ (B, n).
         W: Output weights (B, n, k).
         ev: The networks evaluated at ``e`` (:func:`~smnn_pin.controllers.rbf.evaluate`).
-        eta: (eta1, ..., eta5) per member (B, 5).
+        eta: $(\eta_1, \dots, \eta_5)$ per member (B, 5).
 
     Returns:
-        (W', V', m', s') with the shapes of W (B, n, k), V (B, k, n), m, s (B, k).
+        $(\dot W, \dot V, \dot m, \dot s)$ with the shapes of W (B, n, k), V (B, k, n), m, s (B, k).
     """
     wts = matvec(W.transpose(0, 2, 1), s_vec)  # W^T S (B, k)
     d_w = eta[:, 0, None, None] * (s_vec[:, :, None] * ev.q[:, None, :])  # Eq. 17: W' = eta1 S Q^T
@@ -84,17 +104,20 @@ def adaptation_rates(
 
 
 class SMNN(Controller):
-    """Sliding-mode neural-network controller, exactly as the paper derives it.
+    r"""Sliding-mode neural-network controller, exactly as the paper derives it.
+
+    Its law and adaptation laws are the module's (Eqs. 2, 10, 17-22): $U = W\, Q(V e) + U_s$,
+    $U_s = \varepsilon \operatorname{sgn}(S)$, on the surface $S = \dot e + 2 \lambda e + \lambda^2 \int e$.
 
     Args:
         robot: Nominal robot (used only by the ``nominal`` torque map).
-        lam: Sliding-surface bandwidth lam > 0 [1/s], scalar or (nv,) (paper 12).
-        eta: Learning rates eta1..eta5 > 0 (paper 45, 45, 5, 5, 48).
-        hidden: Number of hidden neurons k >= 1 (paper 20).
+        lam: Sliding-surface bandwidth $\lambda > 0$ [1/s], scalar or (nv,) (paper 12).
+        eta: Learning rates $\eta_1, \dots, \eta_5 > 0$ (paper 45, 45, 5, 5, 48).
+        hidden: Number of hidden neurons $k \ge 1$ (paper 20).
         seed: Seed of the network's random initialisation.
-        torque_map: ``nominal`` (tau = Mbar(q) U, default) or ``identity`` (tau = U).
-        eps0: Initial bound eps(0) >= 0 (paper 0).
-        s_min: Smallest allowed |s_j| (width guard) > 0.
+        torque_map: ``nominal`` ($\tau = \bar M(q)\, U$, default) or ``identity`` ($\tau = U$).
+        eps0: Initial bound $\varepsilon(0) \ge 0$ (paper 0).
+        s_min: Smallest allowed $\lvert s_j \rvert$ (width guard) > 0.
 
     Attributes (state, one row per member, made by :meth:`reset`):
         W (B, n, k), V (B, k, n), m (B, k), s (B, k): the networks.
@@ -158,7 +181,7 @@ class SMNN(Controller):
         return (type(self), self.hidden, self.torque_map)
 
     def reset(self) -> None:
-        """Fresh random networks (from each member's seed), zero integrals, eps = eps0."""
+        r"""Fresh random networks (from each member's seed), zero integrals, $\varepsilon$ = ``eps0``."""
         b, n = self.size, self.nv
         nets = [RBFNetwork.random(n, self.hidden, n, np.random.default_rng(int(sd))) for sd in self._seed]
         self.W = np.stack([net.W for net in nets])
@@ -189,23 +212,28 @@ class SMNN(Controller):
 
     # ------------------------------------------------------------------ law
     def sliding_surface(self, e: np.ndarray, de: np.ndarray) -> np.ndarray:
-        """S = e' + 2 lam e + lam^2 int e (Eq. 2), (B, n)."""
+        r"""The sliding surface $S = \dot e + 2 \lambda e + \lambda^2 \int e$ (Eq. 2), (B, n)."""
         return de + self._kd * e + self._kp * self.int_e
 
     def robust_term(self, s_vec: np.ndarray) -> np.ndarray:
-        """Us = eps sgn(S) (Eq. 21), (B, n); zero for the NN-only ablation."""
+        r"""$U_s = \varepsilon \operatorname{sgn}(S)$ (Eq. 21), (B, n); zero for the NN-only ablation."""
         if not self.robust:
             return np.zeros(s_vec.shape)
         return self.eps[:, None] * np.sign(s_vec)
 
     def eps_rate(self, s_vec: np.ndarray) -> np.ndarray:
-        """Eps' = eta5 S^T sgn(S) = eta5 ||S||_1 (Eq. 22), (B,); zero for the NN-only ablation."""
+        r"""The adaptive bound's rate (Eq. 22), (B,); zero for the NN-only ablation.
+
+        $$
+        \dot \varepsilon = \eta_5\, S^\top \operatorname{sgn}(S) = \eta_5 \left\lVert S \right\rVert_1
+        $$
+        """
         if not self.robust:
             return np.zeros(len(s_vec))
         return self._eta[:, 4] * np.abs(s_vec).sum(axis=1)
 
     def torque(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """The torque map: tau = Mbar(q) U (``nominal``) or U (``identity``)."""
+        r"""The torque map: $\tau = \bar M(q)\, U$ (``nominal``) or $\tau = U$ (``identity``)."""
         return matvec(self.dynamics.mass_matrix(q), u) if self.torque_map == "nominal" else u
 
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: RefSample) -> np.ndarray:
@@ -301,7 +329,7 @@ class SMNN(Controller):
 
 
 class NNOnly(SMNN):
-    """The NN controller alone (paper Figs. 8-9): the SMNN law with Us = 0 (eps unused)."""
+    r"""The NN controller alone (paper Figs. 8-9): the SMNN law with $U_s = 0$ ($\varepsilon$ unused)."""
 
     name = "nn"
     robust = False

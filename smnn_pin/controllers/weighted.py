@@ -1,35 +1,50 @@
-"""SMNN with inertia-weighted sliding coordinates: the robot zoo's one scaling rule.
+r"""SMNN with inertia-weighted sliding coordinates: the robot zoo's one scaling rule.
 
-Why: the paper's Lyapunov function (Eq. 23) starts with 1/2 S^T S, every joint
-alike, so one scalar bound eps must cover every joint's uncertainty in
-*acceleration* (Us = eps sgn(S) is an acceleration; tau = Mbar U). On a
-real arm the joint inertias span decades (UR10 at home: 11 kg m^2 at the
+Why: the paper's Lyapunov function (Eq. 23) starts with $\frac{1}{2} S^\top S$, every joint
+alike, so one scalar bound $\varepsilon$ must cover every joint's uncertainty in
+*acceleration* ($U_s = \varepsilon \operatorname{sgn}(S)$ is an acceleration; $\tau = \bar M U$).
+On a real arm the joint inertias span decades (UR10 at home: 11 kg m^2 at the
 shoulder, 1e-3 at the last wrist), a torque uncertainty on a light wrist is
-a huge acceleration, eps grows to thousands of rad/s^2, and every heavy joint
-then chatters with Mbar_jj eps of torque. On the zoo the literal gains lose
+a huge acceleration, $\varepsilon$ grows to thousands of rad/s^2, and every heavy joint
+then chatters with $\bar M_{jj} \varepsilon$ of torque. On the zoo the literal gains lose
 to computed torque on xarm7 and diverge on UR10 in Case 2 (README "Robot zoo").
 
-The rule: weight S by the nominal joint inertia at the home posture,
+The rule: weight $S$ by the nominal joint inertia at the home posture,
 
-    D = diag(Mbar_jj(q_home)) / max_k Mbar_kk(q_home)        (0 < D_j <= 1),
+$$
+D = \frac{\operatorname{diag}(\bar M_{jj}(q_{home}))}{\max_k \bar M_{kk}(q_{home})}, \qquad 0 < D_j \le 1,
+$$
 
-and take La = 1/2 S^T D S + the paper's parameter terms (Eq. 23). Redoing the
-paper's derivation (Eqs. 23-26) with it gives the same laws with S weighted:
+and take $L_a = \frac{1}{2} S^\top D S$ + the paper's parameter terms (Eq. 23). Redoing the
+paper's derivation (Eqs. 23-26) with it gives the same laws with $S$ weighted:
 
-    Us   = eps D^(-1/2) sgn(S)                  (Eq. 21)
-    eps' = eta5 ||D^(1/2) S||_1                 (Eq. 22)
-    W'   = eta1 (D S) Q^T                       (Eq. 17)
-    V', m', s': Eqs. 18-20 with D S in place of S
+$$
+U_s = \varepsilon D^{-1/2} \operatorname{sgn}(S) \tag{21}
+$$
 
-and La' = S^T D delta - eps* ||D^(1/2) S||_1 <= 0 whenever
-eps* >= max_j D_j^(1/2) |delta_j| (delta: the NN's approximation error, as in
-Eq. 26). In mass-weighted coordinates z = D^(1/2) S the relay and the eps law
-are the paper's verbatim (eps sgn(z), eta5 ||z||_1). The heaviest joint
-(D_j = 1) runs the literal law; a joint 100 times lighter gets a relay 10 times
-larger and NN learning rates 100 times smaller. The gains (lam, eta1..eta5) and
+$$
+\dot \varepsilon = \eta_5 \left\lVert D^{1/2} S \right\rVert_1 \tag{22}
+$$
+
+$$
+\dot W = \eta_1 (D S)\, Q^\top \tag{17}
+$$
+
+and $\dot V, \dot m, \dot s$: Eqs. 18-20 with $D S$ in place of $S$; then
+
+$$
+\dot L_a = S^\top D \delta - \varepsilon^* \left\lVert D^{1/2} S \right\rVert_1 \le 0
+\quad \text{whenever} \quad \varepsilon^* \ge \max_j D_j^{1/2} \left\lvert \delta_j \right\rvert
+$$
+
+($\delta$: the NN's approximation error, as in Eq. 26). In mass-weighted coordinates
+$z = D^{1/2} S$ the relay and the $\varepsilon$ law are the paper's verbatim
+($\varepsilon \operatorname{sgn}(z)$, $\eta_5 \left\lVert z \right\rVert_1$). The heaviest joint
+($D_j = 1$) runs the literal law; a joint 100 times lighter gets a relay 10 times
+larger and NN learning rates 100 times smaller. The gains ($\lambda$, $\eta_1 \dots \eta_5$) and
 the torque map stay the paper's; ``weights=1`` is the literal SMNN bit for bit.
 
-Logged ``S`` is the unweighted S of Eq. 2.
+Logged ``S`` is the unweighted $S$ of Eq. 2.
 """
 
 from __future__ import annotations
@@ -50,13 +65,13 @@ WEIGHTED_NN = "nn:weighted"
 
 
 def inertia_weights(robot: Robot) -> np.ndarray:
-    """The rule's weights D_j = Mbar_jj(q_home) / max_k Mbar_kk(q_home) (nv,), in (0, 1].
+    r"""The rule's weights $D_j = \bar M_{jj}(q_{home}) / \max_k \bar M_{kk}(q_{home})$ (nv,), in (0, 1].
 
     Args:
         robot: The nominal robot (its home posture and inertia).
 
     Returns:
-        D (nv,).
+        $D$ (nv,).
 
     Raises:
         ConfigurationError: A joint with zero or non-finite inertia at home.
@@ -70,7 +85,7 @@ def inertia_weights(robot: Robot) -> np.ndarray:
 
 
 class WeightedSMNN(SMNN):
-    """The SMNN law with the sliding variable weighted by D (module docstring).
+    """The SMNN law with the sliding variable weighted by $D$ (module docstring).
 
     Args:
         robot: Nominal robot.
@@ -101,19 +116,28 @@ class WeightedSMNN(SMNN):
         super().__init__(robot, **smnn_options)
 
     def sliding_surface(self, e: np.ndarray, de: np.ndarray) -> np.ndarray:
-        """The weighted D S (Eq. 2 times D): what the laws of Eqs. 17-20 see."""
+        """The weighted $D S$ (Eq. 2 times $D$): what the laws of Eqs. 17-20 see."""
         return self._w * super().sliding_surface(e, de)
 
     def robust_term(self, s_vec: np.ndarray) -> np.ndarray:
-        """Us = eps D^(-1/2) sgn(S) (sgn(D S) = sgn(S)); zero for the NN-only ablation."""
+        r"""$U_s = \varepsilon D^{-1/2} \operatorname{sgn}(S)$ (Eq. 21 weighted); zero for the NN alone.
+
+        It takes the weighted $D S$, whose signs are those of $S$.
+        """
         return super().robust_term(s_vec) / self._sqrt_w
 
     def eps_rate(self, s_vec: np.ndarray) -> np.ndarray:
-        """Eps' = eta5 ||D^(1/2) S||_1 = eta5 ||D^(-1/2) (D S)||_1."""
+        r"""The bound's rate (Eq. 22, weighted), from the weighted $D S$.
+
+        $$
+        \dot \varepsilon = \eta_5 \left\lVert D^{1/2} S \right\rVert_1
+        = \eta_5 \left\lVert D^{-1/2} (D S) \right\rVert_1
+        $$
+        """
         return super().eps_rate(s_vec / self._sqrt_w)
 
     def log_values(self, names: Collection[str]) -> dict[str, np.ndarray]:
-        """SMNN's signals, with the unweighted S."""
+        """SMNN's signals, with the unweighted $S$."""
         return {**super().log_values(names), "S": self._last_s / self._w}
 
     def config(self) -> dict[str, Any]:
@@ -128,7 +152,7 @@ class WeightedSMNN(SMNN):
 
 
 class WeightedNN(WeightedSMNN):
-    """The NN alone (Us = 0) with the weighted learning laws."""
+    """The NN alone ($U_s = 0$) with the weighted learning laws."""
 
     name = WEIGHTED_NN
     robust = False
