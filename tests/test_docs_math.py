@@ -215,6 +215,11 @@ CONTROLLER_TAGS = {
     "computed_torque": {"34"},
     "weighted": {"17", "21", "22"},
 }
+# Every controller module: each has equations in its docstrings.
+MATH_MODULES = [
+    *("base", "computed_torque", "pd_gravity", "smnn", "rbf"),
+    *("smc", "weighted", "practical", "slotine_li"),
+]
 
 
 def _docstrings(module: ModuleType) -> dict[str, str]:
@@ -234,20 +239,20 @@ def _docstrings(module: ModuleType) -> dict[str, str]:
     return docs
 
 
-@pytest.mark.parametrize(
-    "name",
-    ["base", "computed_torque", "pd_gravity", "smnn", "rbf", "smc", "weighted", "practical", "slotine_li"],
-)
+@pytest.mark.parametrize("name", MATH_MODULES)
 def test_the_controllers_docstrings_typeset_and_read_as_plain_text(caplog, name):
     import inspect
 
     module = importlib.import_module(f"smnn_pin.controllers.{name}")
     tags: set[str] = set()
+    maths = 0
     for where, doc in _docstrings(module).items():
         # A non-raw docstring would have turned \tau, \frac, \bar into a tab, a form feed, a backspace.
         assert not re.search(r"[\t\x08\x0b\x0c\r]", doc), f"{where}: a TeX backslash was read as an escape"
         with caplog.at_level(logging.WARNING, logger="mkdocs.hooks.mathml"):
             html = hook.typeset(_html(inspect.cleandoc(doc)), where)
         tags |= set(re.findall(r'<span class="math-tag">\((.*?)\)</span>', html))
+        maths += len(_maths(html))
     assert [r.getMessage() for r in caplog.records] == []
+    assert maths > 0, f"{name}: no equation typeset"
     assert tags >= CONTROLLER_TAGS.get(name, set()), f"{name}: numbered equations missing"

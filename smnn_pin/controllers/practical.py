@@ -1,53 +1,60 @@
-"""A practical SMNN: the paper's law with the options a real arm needs (each off by default).
+r"""A practical SMNN: the paper's law with the options a real arm needs (each off by default).
 
 :class:`PracticalSMNN` is :class:`~smnn_pin.controllers.smnn.SMNN` plus:
 
-* **Boundary layer** instead of sgn(S) (``boundary``):
+* **Boundary layer** instead of $\operatorname{sgn}(S)$ (``boundary``):
 
-  - ``"sign"``: Us = eps sgn(S), the paper's Eq. 21 (default);
-  - ``"fixed"``: Us = eps sat(S / phi) with a fixed width ``phi`` [rad/s];
-  - ``"adaptive"``: Us = clip(g S, -eps, eps), i.e. eps sat(S / phi) with the
-    width phi = eps / g tracking eps (``gain`` g [1/s]): a linear gain g on S
-    inside the layer, the paper's bounded relay outside.
+    - ``"sign"``: $U_s = \varepsilon \operatorname{sgn}(S)$, the paper's Eq. 21 (default);
+    - ``"fixed"``: $U_s = \varepsilon \operatorname{sat}(S / \phi)$ with a fixed width ``phi`` [rad/s];
+    - ``"adaptive"``: $U_s = \operatorname{clip}(g S, -\varepsilon, \varepsilon)$, i.e.
+      $\varepsilon \operatorname{sat}(S / \phi)$ with the width $\phi = \varepsilon / g$ tracking
+      $\varepsilon$ (``gain`` $g$ [1/s]): a linear gain $g$ on $S$ inside the layer, the paper's
+      bounded relay outside.
 
-* **eps law** (``eps_law``, ``sigma``, ``eps_max``, ``eps0``):
+* **$\varepsilon$ law** (``eps_law``, ``sigma``, ``eps_max``, ``eps0``):
 
-  - ``"paper"``: eps' = eta5 ||S||_1 (Eq. 22, default);
-  - ``"deadzone"``: eps' = eta5 ||S - phi sat(S / phi)||_1 = eta5 sum_i max(|S_i| - phi, 0):
-    no growth while S is inside the layer (needs a boundary layer);
-  - sigma-leakage, added to either: eps' = (law) - sigma eps (``sigma`` >= 0, default 0);
-  - projection onto [0, eps_max] after each step (``eps_max``, default None = no
-    upper bound; eps never goes below 0), started at ``eps0``.
+    - ``"paper"``: $\dot \varepsilon = \eta_5 \left\lVert S \right\rVert_1$ (Eq. 22, default);
+    - ``"deadzone"``: no growth while $S$ is inside the layer (needs a boundary layer),
+
+        $$
+        \dot \varepsilon = \eta_5 \left\lVert S - \phi \operatorname{sat}(S / \phi) \right\rVert_1
+        = \eta_5 \sum_i \max\left(\left\lvert S_i \right\rvert - \phi, 0\right);
+        $$
+
+    - $\sigma$-leakage, added to either: $\dot \varepsilon = (\text{law}) - \sigma \varepsilon$
+      (``sigma`` $\ge 0$, default 0);
+    - projection onto $[0, \varepsilon_{max}]$ after each step (``eps_max``, default None = no
+      upper bound; $\varepsilon$ never goes below 0), started at ``eps0``.
 
 * **Torque saturation the controller knows about** (``torque_limit``): when any
-  joint of tau would exceed its limit, the whole vector is scaled by one factor
-  ``c = min_j limit_j / |tau_j| < 1`` (so its direction, which the coupled arm
+  joint of $\tau$ would exceed its limit, the whole vector is scaled by one factor
+  $c = \min_j \mathrm{limit}_j / \left\lvert \tau_j \right\rvert < 1$ (so its direction, which the coupled arm
   needs, is kept; per-joint clipping would push the other joints the wrong
   way). With ``anti_windup`` (default on) a sample whose torque was scaled
-  does not integrate e into S nor advance the adaptation laws (W, V, m, s, eps)
+  does not integrate $e$ into $S$ nor advance the adaptation laws ($W, V, m, s, \varepsilon$)
   over the following period. The factor is logged as ``scale``.
 
 * **Saturation fallback** (``fallback_s`` [rad/s], needs ``torque_limit``): a
-  supervisor between the SMNN and the nominal computed-torque law (Eq. 34, same lam,
+  supervisor between the SMNN and the nominal computed-torque law (Eq. 34, same $\lambda$,
   clipped per joint at the limit). The fallback takes over when the SMNN's sliding
-  mode is lost under saturation (its torque scaled and max_j |S_j| > ``fallback_s``),
-  or when the demand exceeds the limit (the fallback's own torque does) while
-  max_j |S_j| > ``fallback_s`` / 4, once either has held for ``FALLBACK_ENTER`` =
+  mode is lost under saturation (its torque scaled and $\max_j \left\lvert S_j \right\rvert$ >
+  ``fallback_s``), or when the demand exceeds the limit (the fallback's own torque does) while
+  $\max_j \left\lvert S_j \right\rvert$ > ``fallback_s`` / 4, once either has held for ``FALLBACK_ENTER`` =
   0.3 s (shorter saturations, such as a triangle's corners, the SMNN rides out as
   before; at 0.1 s the fallback took the corners and cost the triangle runs their
-  accuracy). While it drives, the integral of e, the network and eps are frozen. It
-  hands back once its torque is within the limit and either max_j |S_j| <
+  accuracy). While it drives, the integral of $e$, the network and $\varepsilon$ are frozen. It
+  hands back once its torque is within the limit and either $\max_j \left\lvert S_j \right\rvert$ <
   ``fallback_s`` / 4 or its torque has stayed within the limit for ``FALLBACK_HOLD``
   = 0.5 s. Why (measurements in docs/against-the-field.md): under
-  a limit the arm cannot meet, the relay switches on S = e' + 2 lam e + lam^2 int e,
-  i.e. along e' = -2 lam e, too steep for the deceleration the limit leaves, so it
+  a limit the arm cannot meet, the relay switches on $S = \dot e + 2 \lambda e + \lambda^2 \int e$,
+  i.e. along $\dot e = -2 \lambda e$, too steep for the deceleration the limit leaves, so it
   brakes too late and each swing overshoots more; freezing (anti-windup) alone does
   not help, nothing then adapts and the torque stays scaled. Computed torque's
-  switching line e' = -lam e / 2 is gentler. Logged as ``fallback`` (1 on the samples
+  switching line $\dot e = -\lambda e / 2$ is gentler. Logged as ``fallback`` (1 on the samples
   the fallback drove). Default None: no fallback.
 
 * **Velocity low-pass in the controller** (``velocity_cutoff`` [Hz]): the
-  measured velocity goes through :class:`~smnn_pin.sensors.LowPass` before S
+  measured velocity goes through :class:`~smnn_pin.sensors.LowPass` before $S$
   is formed (default None: no filter).
 
 With every option at its default the controller computes exactly the literal
@@ -105,22 +112,23 @@ def _positive(value: Any, name: str, unit: str) -> float:
 
 
 class PracticalSMNN(SMNN):
-    """The SMNN law with boundary layer, eps-law options, known torque limit and velocity filter.
+    r"""The SMNN law with boundary layer, eps-law options, known torque limit and velocity filter.
 
     Args:
         robot: Nominal robot.
-        boundary: ``"sign"`` (paper), ``"fixed"`` (width ``phi``) or ``"adaptive"`` (phi = eps / ``gain``).
+        boundary: ``"sign"`` (paper), ``"fixed"`` (width ``phi``) or ``"adaptive"``
+            ($\phi = \varepsilon / g$, $g$ = ``gain``).
         phi: Fixed boundary-layer width > 0 in [rad/s] (``boundary="fixed"`` only).
-        gain: g > 0 in [1/s] of the adaptive layer (``boundary="adaptive"`` only).
+        gain: $g > 0$ in [1/s] of the adaptive layer (``boundary="adaptive"`` only).
         eps_law: ``"paper"`` (Eq. 22) or ``"deadzone"`` (needs a boundary layer).
-        sigma: Leakage sigma >= 0 in [1/s] (eps' gains ``- sigma eps``).
-        eps_max: Upper projection bound > eps0, or None.
+        sigma: Leakage $\sigma \ge 0$ in [1/s] ($\dot \varepsilon$ gains $-\sigma \varepsilon$).
+        eps_max: Upper projection bound $\varepsilon_{max}$ > ``eps0``, or None.
         torque_limit: None, ``"urdf"`` (the nominal model's effort limits) or a
             scalar / (nv,) limit > 0 in [N m] for whole-vector scaling.
         anti_windup: Freeze the integral of e and the adaptation laws after a scaled sample.
         velocity_cutoff: Cutoff > 0 [Hz] of a low-pass on the measured velocity, or None.
-        fallback_s: max |S| > 0 [rad/s] above which a scaled sample hands over to the
-            computed-torque fallback (needs ``torque_limit``), or None.
+        fallback_s: $\max_j \left\lvert S_j \right\rvert$ > 0 [rad/s] above which a scaled sample hands
+            over to the computed-torque fallback (needs ``torque_limit``), or None.
         **smnn_options: The options of :class:`~smnn_pin.controllers.smnn.SMNN`
             (``lam``, ``eta``, ``hidden``, ``seed``, ``torque_map``, ``eps0``, ``s_min``).
 
@@ -264,7 +272,7 @@ class PracticalSMNN(SMNN):
 
     # ------------------------------------------------------------------ law
     def layer_width(self) -> np.ndarray:
-        """Boundary-layer width phi [rad/s] now, (B,) (0 for the sign law)."""
+        r"""Boundary-layer width $\phi$ [rad/s] now, (B,) (0 for the sign law)."""
         if self.boundary == "fixed":
             return self._phi
         if self.boundary == "adaptive":
@@ -272,7 +280,11 @@ class PracticalSMNN(SMNN):
         return np.zeros(self.size)
 
     def robust_term(self, s_vec: np.ndarray) -> np.ndarray:
-        """Us (B, n): eps sgn(S), eps sat(S / phi) or clip(g S, -eps, eps) (see the module docstring)."""
+        r"""$U_s$ (B, n) of the boundary law (see the module docstring).
+
+        $\varepsilon \operatorname{sgn}(S)$, $\varepsilon \operatorname{sat}(S / \phi)$ or
+        $\operatorname{clip}(g S, -\varepsilon, \varepsilon)$.
+        """
         if self.boundary == "sign":
             return super().robust_term(s_vec)
         if self.boundary == "fixed":
@@ -281,7 +293,11 @@ class PracticalSMNN(SMNN):
         return np.minimum(np.maximum(self._gain[:, None] * s_vec, -eps), eps)  # np.clip's values, faster
 
     def eps_rate(self, s_vec: np.ndarray) -> np.ndarray:
-        """Eps' (B,): eta5 ||S||_1 or eta5 ||S - phi sat(S / phi)||_1, minus sigma eps."""
+        r"""The bound's rate $\dot \varepsilon$ (B,) of the $\varepsilon$ law (see the module docstring).
+
+        $\eta_5 \left\lVert S \right\rVert_1$ or
+        $\eta_5 \left\lVert S - \phi \operatorname{sat}(S / \phi) \right\rVert_1$, minus $\sigma \varepsilon$.
+        """
         if self.eps_law == "paper":
             rate = super().eps_rate(s_vec)
         else:
@@ -291,7 +307,12 @@ class PracticalSMNN(SMNN):
         return rate
 
     def scale_torque(self, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Whole-vector scaling to the known limit: (c tau, c), c = min(1, min_j limit_j / |tau_j|) (B,)."""
+        r"""Whole-vector scaling to the known limit: $(c \tau, c)$, (B,).
+
+        $$
+        c = \min\left(1, \min_j \mathrm{limit}_j / \left\lvert \tau_j \right\rvert\right)
+        $$
+        """
         scale = np.ones(len(tau))
         if self._limit is None:
             return tau, scale
@@ -365,7 +386,7 @@ class PracticalSMNN(SMNN):
         return tau
 
     def _advance(self, dt: float) -> None:
-        """As :meth:`SMNN._advance`, then eps projected onto [0, eps_max]."""
+        r"""As :meth:`SMNN._advance`, then $\varepsilon$ projected onto $[0, \varepsilon_{max}]$."""
         super()._advance(dt)
         self.eps = np.minimum(np.maximum(self.eps, 0.0), self._eps_max)
 

@@ -1,73 +1,83 @@
-"""Slotine and Li's adaptive controller (Slotine & Li 1987), on any URDF through Pinocchio's regressor.
+r"""Slotine and Li's adaptive controller (Slotine & Li 1987), on any URDF through Pinocchio's regressor.
 
-With e = q_m - q (the project's convention) and per controller sample:
+With $e = q_m - q$ (the project's convention) and per controller sample:
 
-    s     = e' + Lambda e
-    q_r'  = q_m' + Lambda e,        q_r'' = q_m'' + Lambda e'
-    tau   = Y(q, q', q_r', q_r'') a_hat + K_D s
-    a_hat' = Gamma Y^T s
+$$
+\begin{align*}
+s &= \dot e + \Lambda e \\
+\dot q_r &= \dot q_m + \Lambda e, \qquad \ddot q_r = \ddot q_m + \Lambda \dot e \\
+\tau &= Y(q, \dot q, \dot q_r, \ddot q_r)\, \hat a + K_D s \\
+\dot{\hat a} &= \Gamma Y^\top s
+\end{align*}
+$$
 
-Y is the Slotine-Li regressor: Y a = M(q; a) q_r'' + C(q, q'; a) q_r' + G(q; a) for
-every parameter vector a, with C the Christoffel-symbol Coriolis matrix (the one for
-which M' - 2 C is skew-symmetric, which the Lyapunov proof needs).
+$Y$ is the Slotine-Li regressor: $Y a = M(q; a)\, \ddot q_r + C(q, \dot q; a)\, \dot q_r + G(q; a)$ for
+every parameter vector $a$, with $C$ the Christoffel-symbol Coriolis matrix (the one for
+which $\dot M - 2 C$ is skew-symmetric, which the Lyapunov proof needs).
 
-Sign. Slotine and Li write s_SL = q' - q_r' = -s and a_hat' = -Gamma Y^T s_SL,
-tau = Y a_hat - K_D s_SL. With the project's s = e' + Lambda e both signs flip:
-tau = Y a_hat + K_D s and a_hat' = +Gamma Y^T s (the same law).
+Sign. Slotine and Li write $s_{SL} = \dot q - \dot q_r = -s$ and $\dot{\hat a} = -\Gamma Y^\top s_{SL}$,
+$\tau = Y \hat a - K_D s_{SL}$. With the project's $s = \dot e + \Lambda e$ both signs flip:
+$\tau = Y \hat a + K_D s$ and $\dot{\hat a} = +\Gamma Y^\top s$ (the same law).
 
-Parameters. a stacks, for every body of the nominal model (joints 1..n), Pinocchio's
-``Inertia.toDynamicParameters()``: [m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz,
-I_yz, I_zz] in the joint frame (I about the joint origin); p = 10 n. a_hat(0) is
-the nominal model's a (``a_nominal``). ``pin.computeJointTorqueRegressor(model, data,
-q, v, a)`` returns the (nv, p) matrix Y_P with Y_P(q, v, a) a = RNEA(q, v, a) for the
+Parameters. $a$ stacks, for every body of the nominal model (joints 1..n), Pinocchio's
+``Inertia.toDynamicParameters()``: $[m, m c_x, m c_y, m c_z, I_{xx}, I_{xy}, I_{yy}, I_{xz},
+I_{yz}, I_{zz}]$ in the joint frame ($I$ about the joint origin); $p = 10 n$. $\hat a(0)$ is
+the nominal model's $a$ (``a_nominal``). ``pin.computeJointTorqueRegressor(model, data,
+q, v, a)`` returns the (nv, p) matrix $Y_P$ with $Y_P(q, v, a)\, a = \mathrm{RNEA}(q, v, a)$ for the
 same stacking.
 
-The Slotine-Li regressor from Pinocchio's. Pinocchio gives no Y(q, q', q_r', q_r'');
-its regressor is the plain one, Y_P(q, v, a) a = M a + C(q, v) v + G. We build Y_SL from
-it by polarisation: h(v, w) = C_Christoffel(q, v) w = sum_jk Gamma_ijk v_j w_k is the
-symmetric bilinear form whose quadratic form is h(v, v) = C(q, v) v = RNEA(q, v, 0) - G,
-so h(v, w) = [h(v + w, v + w) - h(v - w, v - w)] / 4, and
+The Slotine-Li regressor from Pinocchio's. Pinocchio gives no $Y(q, \dot q, \dot q_r, \ddot q_r)$;
+its regressor is the plain one, $Y_P(q, v, a)\, a = M a + C(q, v)\, v + G$. We build $Y_{SL}$ from
+it by polarisation: $h(v, w) = C_{Christoffel}(q, v)\, w = \sum_{jk} \Gamma_{ijk} v_j w_k$ is the
+symmetric bilinear form whose quadratic form is $h(v, v) = C(q, v)\, v = \mathrm{RNEA}(q, v, 0) - G$,
+so $h(v, w) = [h(v + w, v + w) - h(v - w, v - w)] / 4$, and
 
-    Y_SL(q, q', q_r', q_r'') = Y_P(q, 0, q_r'') + [Y_P(q, q' + q_r', 0) - Y_P(q, q' - q_r', 0)] / 4
+$$
+Y_{SL}(q, \dot q, \dot q_r, \ddot q_r) = Y_P(q, 0, \ddot q_r)
++ \frac{1}{4} \left[Y_P(q, \dot q + \dot q_r, 0) - Y_P(q, \dot q - \dot q_r, 0)\right]
+$$
 
 (the gravity columns of the last two cancel). Three regressor calls per sample.
 
 Friction (``friction``, default on). The plant's friction model, viscous plus Coulomb
 per joint, is linear in its coefficients, so Slotine and Li's law takes it as 2 nv
-more parameters (b_j, c_j) with regressor columns [diag(q'), diag(sgn q')], estimates
+more parameters $(b_j, c_j)$ with regressor columns
+$[\operatorname{diag}(\dot q), \operatorname{diag}(\operatorname{sgn} \dot q)]$, estimates
 started at 0 (the controller knows the form, not the values). ``friction=False`` is the
-rigid-body law alone; in Case 2 it then leaves the friction to K_D s and to the
+rigid-body law alone; in Case 2 it then leaves the friction to $K_D s$ and to the
 inertial parameters' drift (on the paper's arm, 0.020 rad RMS error after 2 s instead
 of 0.0007).
 
-Defaults, the same closed-loop bandwidth as computed torque. Lambda = lam = 12 1/s
-(the paper's) and K_D = lam diag(Mbar(q_home)) [N m s/rad]: with exact parameters
-and M(q) near Mbar(q_home), M s' = -K_D s - C s gives s' ~ -lam s, so e has the double
-pole at -lam of computed torque's e'' + 2 lam e' + lam^2 e = 0.
+Defaults, the same closed-loop bandwidth as computed torque. $\Lambda = \lambda = 12$ 1/s
+(the paper's) and $K_D = \lambda \operatorname{diag}(\bar M(q_{home}))$ [N m s/rad]: with exact
+parameters and $M(q)$ near $\bar M(q_{home})$, $M \dot s = -K_D s - C s$ gives $\dot s \approx -\lambda s$,
+so $e$ has the double pole at $-\lambda$ of computed torque's $\ddot e + 2 \lambda \dot e + \lambda^2 e = 0$.
 
-Adaptation gain (``gamma``, ``gamma_scaling``). A Gamma = gamma I cannot suit every arm:
-the parameters span kg to 1e-4 kg m^2 (gamma = 20 I diverges on UR5, gamma = 5 I on
-the small so101 and z1). The default ``"inertial"`` scaling makes Gamma diagonal with
-entries gamma a_i^2 / Mbar_max for the bodies' parameters, a_i the natural size of
-parameter i (body j: m_j for its mass, m_j L_j for its first moments, m_j L_j^2 for
-its inertias, L_j its radius of gyration about the joint, :func:`parameter_scales`;
-Mbar_max the largest diagonal entry of Mbar(q_home)), and gamma lam_j^2 Mbar_jj(q_home)
-for joint j's friction coefficients, so every estimate adapts at a rate set by the
-arm's own inertia. gamma = 10 (``DEFAULT_GAMMA``), tuned on the paper's arm and
-checked on the zoo's eight arms; ``gamma_scaling="none"`` takes Gamma = diag(gamma).
+Adaptation gain (``gamma``, ``gamma_scaling``). A $\Gamma = \gamma I$ cannot suit every arm:
+the parameters span kg to 1e-4 kg m^2 ($\gamma = 20$ diverges on UR5, $\gamma = 5$ on
+the small so101 and z1). The default ``"inertial"`` scaling makes $\Gamma$ diagonal with
+entries $\gamma a_i^2 / \bar M_{max}$ for the bodies' parameters, $a_i$ the natural size of
+parameter $i$ (body $j$: $m_j$ for its mass, $m_j L_j$ for its first moments, $m_j L_j^2$ for
+its inertias, $L_j$ its radius of gyration about the joint, :func:`parameter_scales`;
+$\bar M_{max}$ the largest diagonal entry of $\bar M(q_{home})$), and
+$\gamma \lambda_j^2 \bar M_{jj}(q_{home})$ for joint $j$'s friction coefficients, so every estimate
+adapts at a rate set by the arm's own inertia. $\gamma = 10$ (``DEFAULT_GAMMA``), tuned on the
+paper's arm and checked on the zoo's eight arms; ``gamma_scaling="none"`` takes
+$\Gamma = \operatorname{diag}(\gamma)$.
 
 Projection (``projection``), after each Euler step:
 
-* ``"mass"`` (default): every body's mass estimate >= 0 (its first moment and
+* ``"mass"`` (default): every body's mass estimate $\ge 0$ (its first moment and
   inertia are left as they are);
-* ``"physical"``: each body's 4x4 pseudo-inertia J = [[Sigma, h], [h^T, m]] with
-  Sigma = tr(I)/2 1 - I, h = m c, projected onto {J >= delta 1} by clipping its
-  eigenvalues at ``delta`` (default 1e-6): J positive definite is exactly mass > 0
-  and a positive-definite inertia about the CoM satisfying the triangle
-  inequalities (Wensing, Kim, Slotine 2017);
+* ``"physical"``: each body's 4x4 pseudo-inertia
+  $J = \begin{bmatrix} \Sigma & h \\ h^\top & m \end{bmatrix}$ with
+  $\Sigma = \frac{1}{2} \operatorname{tr}(I)\, \mathbf{1} - I$, $h = m c$, projected onto
+  $\{J : J \;\succeq\; \delta \mathbf{1}\}$ by clipping its eigenvalues at ``delta`` (default 1e-6):
+  $J$ positive definite is exactly mass > 0 and a positive-definite inertia about the CoM
+  satisfying the triangle inequalities (Wensing, Kim, Slotine 2017);
 * ``None``: the plain gradient law.
 
-Both projections keep the Coulomb estimates >= 0 and leave the viscous ones free. The
+Both projections keep the Coulomb estimates $\ge 0$ and leave the viscous ones free. The
 sampled loop's half-period lag acts as a small negative damping, which the viscous
 estimate takes up by going slightly negative; clamping it at 0 pushed that lag into
 the inertial estimates instead (on the paper's arm with exact parameters, a drift of
@@ -75,9 +85,9 @@ the inertial estimates instead (on the paper's arm with exact parameters, a drif
 the other hand, is a destabilising relay: unclamped, it diverged on kinova and xarm7
 in the zoo's Case 1.
 
-Sampled-data treatment as the SMNN: the torque at t_k uses a_hat(t_k); then
-a_hat(t_k+1) = P(a_hat(t_k) + Ts Gamma Y_k^T s_k) (explicit Euler at Ts, applied
-at the next sample; P the projection). The law is written over the leading member axis
+Sampled-data treatment as the SMNN: the torque at $t_k$ uses $\hat a(t_k)$; then
+$\hat a(t_{k+1}) = P\left(\hat a(t_k) + T_s \Gamma Y_k^\top s_k\right)$ (explicit Euler at $T_s$,
+applied at the next sample; $P$ the projection). The law is written over the leading member axis
 (:func:`slotine_li_law`: states (B, nv), estimates (B, p)), as every controller
 (:mod:`smnn_pin.controllers.base`); the regressor is built one member at a time.
 """
@@ -109,7 +119,7 @@ def nominal_parameters(model: pin.Model) -> np.ndarray:
 def slotine_li_regressor(
     model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, vr: np.ndarray, ar: np.ndarray
 ) -> np.ndarray:
-    """Y_SL (nv, 10 n) with Y_SL a = M(q; a) ar + C(q, v; a) vr + G(q; a), C by Christoffel symbols.
+    r"""$Y_{SL}$ (nv, 10 n): $Y_{SL} a = M(q; a)\, a_r + C(q, v; a)\, v_r + G(q; a)$, $C$ by Christoffel.
 
     Built from three calls of ``pin.computeJointTorqueRegressor`` (see the module docstring).
     """
@@ -136,22 +146,23 @@ def slotine_li_law(
     gamma: np.ndarray,
     friction: bool,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The law over a batch: (tau (B, nv), s (B, nv), a_hat' (B, p)).
+    r"""The law over a batch: ($\tau$ (B, nv), $s$ (B, nv), $\dot{\hat a}$ (B, p)).
 
     Args:
         model: The nominal model (its inertias are not read: a_hat replaces them).
         data: Its data.
         q: Configurations (B, nq).
         v: Velocities (B, nv).
-        e: Tracking error q_m - q (B, nv).
+        e: Tracking error $e = q_m - q$ (B, nv).
         de: Its rate (B, nv).
         dqm: Reference velocity (B, nv).
         ddqm: Reference acceleration (B, nv).
         a_hat: Parameter estimates (B, p).
-        lam: Lambda (B, nv) or (nv,).
-        kd: K_D (B, nv) or (nv,).
-        gamma: Diagonal of Gamma (B, p) or (p,).
-        friction: Append the friction columns [diag(q'), diag(sgn q')] to the regressor.
+        lam: $\Lambda$ (B, nv) or (nv,).
+        kd: $K_D$ (B, nv) or (nv,).
+        gamma: Diagonal of $\Gamma$ (B, p) or (p,).
+        friction: Append the friction columns
+            $[\operatorname{diag}(\dot q), \operatorname{diag}(\operatorname{sgn} \dot q)]$ to the regressor.
     """
     s = de + lam * e
     vr = dqm + lam * e
@@ -172,10 +183,10 @@ def slotine_li_law(
 def project_parameters(
     a_hat: np.ndarray, projection: str | None, n_rigid: int, delta: float = 1e-6
 ) -> np.ndarray:
-    """Project estimates (B, p) in place (see the module docstring); the first ``n_rigid`` are the bodies'.
+    r"""Project estimates (B, p) in place (see the module docstring); the first ``n_rigid`` are the bodies'.
 
-    ``mass``: masses >= 0; ``physical``: pseudo-inertias >= delta 1; both also keep the
-    Coulomb estimates (the last half of the friction ones, after the bodies') >= 0, and
+    ``mass``: masses $\ge 0$; ``physical``: pseudo-inertias $J \;\succeq\; \delta \mathbf{1}$; both also
+    keep the Coulomb estimates (the last half of the friction ones, after the bodies') $\ge 0$, and
     leave the viscous ones free. None changes nothing.
     """
     if projection is None:
@@ -222,10 +233,11 @@ def _project_body(p: np.ndarray, delta: float) -> np.ndarray:
 
 
 def parameter_scales(model: pin.Model) -> np.ndarray:
-    """Each parameter's natural size (10 n,): body j's m_j, m_j L_j (first moments), m_j L_j^2 (inertias).
+    r"""Each parameter's natural size (10 n,): body j's $m_j$, $m_j L_j$, $m_j L_j^2$.
 
-    L_j = sqrt(tr(I_j) / (2 m_j)) is body j's radius of gyration about its joint's origin
-    (I_j the inertia about that origin); a massless body gets the model's mean mass and
+    The mass's size is $m_j$, the first moments' $m_j L_j$ and the inertias' $m_j L_j^2$, where
+    $L_j = \sqrt{\operatorname{tr}(I_j) / (2 m_j)}$ is body j's radius of gyration about its joint's origin
+    ($I_j$ the inertia about that origin); a massless body gets the model's mean mass and
     a zero-inertia body the mean length.
     """
     masses, lengths = [], []
@@ -249,15 +261,16 @@ def parameter_scales(model: pin.Model) -> np.ndarray:
 
 
 class SlotineLi(Controller):
-    """Slotine-Li adaptive tracking controller (see the module docstring for the law and defaults).
+    r"""Slotine-Li adaptive tracking controller (see the module docstring for the law and defaults).
 
     Args:
-        robot: Nominal robot: its bodies give a_hat(0), its model the regressor.
-        lam: Lambda > 0 [1/s], scalar or (nv,) (default 12, the paper's bandwidth).
-        kd: K_D > 0 [N m s/rad], scalar or (nv,); default lam diag(Mbar(q_home)).
-        gamma: gamma >= 0, scalar or (p,) (default 10); 0 freezes the estimates.
-        gamma_scaling: ``"inertial"`` (default): Gamma = diag(gamma a_scale^2) / max diag Mbar(q_home);
-            ``"none"``: Gamma = diag(gamma).
+        robot: Nominal robot: its bodies give $\hat a(0)$, its model the regressor.
+        lam: $\Lambda > 0$ [1/s], scalar or (nv,) (default 12, the paper's bandwidth).
+        kd: $K_D > 0$ [N m s/rad], scalar or (nv,); default $\lambda \operatorname{diag}(\bar M(q_{home}))$.
+        gamma: $\gamma \ge 0$, scalar or (p,) (default 10); 0 freezes the estimates.
+        gamma_scaling: ``"inertial"`` (default):
+            $\Gamma = \operatorname{diag}(\gamma a_{scale}^2) / \max \operatorname{diag} \bar M(q_{home})$;
+            ``"none"``: $\Gamma = \operatorname{diag}(\gamma)$.
         projection: None, ``"mass"`` (default) or ``"physical"``.
         friction: Estimate viscous and Coulomb friction per joint (default True).
 
@@ -337,7 +350,7 @@ class SlotineLi(Controller):
         self._last_s = np.zeros((self.size, self.nv))
 
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: RefSample) -> np.ndarray:
-        """Torques at sample t (B, nv); first advance a_hat by the previous sample's rate."""
+        r"""Torques at sample t (B, nv); first advance $\hat a$ by the previous sample's rate."""
         dt = 0.0 if self._t_prev is None else t - self._t_prev
         self._t_prev = t
         if dt > 0 and self._pending is not None:
@@ -355,7 +368,7 @@ class SlotineLi(Controller):
 
     # -------------------------------------------------------------- logging
     def log_shapes(self) -> dict[str, tuple[int, ...]]:
-        """S = e' + Lambda e, each body's mass estimate, relative parameter error to nominal."""
+        r"""$s = \dot e + \Lambda e$, each body's mass estimate, relative parameter error to nominal."""
         return {"S": (self.nv,), "mass_hat": (self.n_rigid // 10,), "param_drift": ()}
 
     def log_values(self, names: Collection[str]) -> dict[str, np.ndarray]:
