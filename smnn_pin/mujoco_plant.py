@@ -1,0 +1,655 @@
+"""MuJoCo as the plant: the same robot compiled by MuJoCo, the scenario's events as MuJoCo's own.
+
+A :class:`MujocoPlant` holds one ``mujoco.MjModel`` and its ``MjData`` (as mink's
+``Configuration`` does) and advances them with ``mj_step``; it derives no dynamics itself.
+
+* **The model.** The URDF the controller's nominal model comes from, compiled by MuJoCo
+  (``MjSpec.from_file``) with ``fusestatic`` on, visuals discarded, ``inertiafromgeom``
+  off (a link's inertia is its ``<inertial>``, never its meshes) and ``balanceinertia``
+  off; locked joints are welded at their lock values, gravity is the nominal model's.
+  Collision meshes MuJoCo cannot read (``.dae``) are dropped, and with ``contacts=off``
+  every geometry is (dynamics need none); the record lists what was dropped. Or, with
+  ``mjcf``, a MuJoCo model as written, its joints matched to the URDF's by name (a joint
+  missing on either side is an error) and its joint anchors checked against the URDF's.
+* **The events.** The controller's torque and the disturbance TL(t) enter as
+  ``qfrc_applied`` (TL evaluated at every integrator stage's time, through MuJoCo's
+  control callback); viscous friction is joint damping (``dof_damping``), Coulomb friction
+  MuJoCo's ``frictionloss`` (a regularised dry-friction constraint, not ``c sgn(q')``:
+  a stated modelling difference); the payload is the mass, centre of mass and inertia of
+  the body that carries it from its time on (``mj_setConst`` after the change). The
+  model's own joint damping, armature and frictionloss (the URDF's ``<dynamics>``, or the
+  MJCF's) stay unless ``dynamics=off``. An MJCF's actuators are disabled.
+* **The options** (:data:`OPTIONS`): ``integrator`` (``implicitfast`` by default, MuJoCo's
+  realistic choice; ``rk4`` for the fidelity check), ``contacts``, ``limits``, ``dynamics``
+  (``on`` by default); the timestep is the run's substep h.
+
+With ``integrator=rk4, contacts=off, limits=off, dynamics=off`` and no Coulomb friction,
+MuJoCo integrates the same equations as the Pinocchio plant by the same RK4 at the same h,
+so the two agree to rounding (the fidelity check in ``tests/test_mujoco_plant.py``).
+
+Point masses: MuJoCo refuses a moving body whose principal inertia is below ``mjMINVAL``
+(1e-15); the paper's arm has point-mass links, so every URDF is compiled with
+``boundinertia`` = :data:`BOUND_INERTIA` (1e-12 kg m^2), which raises such inertias to
+that bound and leaves every real link alone. It changes M(q) by at most
+``nbody * 1e-12`` kg m^2 (the record names the bodies raised).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import ConfigurationError, OptionalDependencyError, URDFError
+from .plant import Disturbance, Plant
+from .robot import Payload, Robot
+
+__all__ = [
+    "BOUND_INERTIA",
+    "DEFAULT_OPTIONS",
+    "OPTIONS",
+    "MujocoPlant",
+    "import_mujoco",
+    "mujoco_model",
+    "mujoco_options",
+    "parse_mujoco_pairs",
+]
+
+#: Option -> its valid values (the first is the default).
+OPTIONS: dict[str, tuple[str, ...]] = {
+    "integrator": ("implicitfast", "rk4", "implicit", "euler"),
+    "contacts": ("on", "off"),
+    "limits": ("on", "off"),
+    "dynamics": ("on", "off"),
+}
+#: Keys that name a model file rather than an option.
+FILE_KEYS = ("mjcf", "mjcf_sha256")
+DEFAULT_OPTIONS: dict[str, str] = {key: values[0] for key, values in OPTIONS.items()}
+#: Lower bound [kg m^2] on every principal inertia of a body compiled from a URDF.
+BOUND_INERTIA = 1e-12
+#: Mesh formats MuJoCo reads.
+_MESH_FORMATS = (".stl", ".obj", ".msh")
+#: Largest gap [m] or [rad] between an MJCF joint's anchor or axis and the URDF's at the home posture.
+ANCHOR_TOLERANCE = 1e-4
+_PRISMATIC = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned")
+
+
+def import_mujoco() -> Any:
+    """The ``mujoco`` module.
+
+    Raises:
+        OptionalDependencyError: mujoco is not installed (the message says how to install it).
+    """
+    try:
+        import mujoco
+    except ImportError as err:
+        raise OptionalDependencyError("mujoco", "The MuJoCo plant (--plant mujoco)", "mujoco") from err
+    return mujoco
+
+
+def mujoco_options(spec: Mapping[str, Any] | None) -> dict[str, Any]:
+    """The full MuJoCo options of a (partial) spec, checked; defaults filled in.
+
+    Raises:
+        ConfigurationError: An unknown key or a bad value (named).
+    """
+    out: dict[str, Any] = dict(DEFAULT_OPTIONS)
+    for key, value in (spec or {}).items():
+        if key in FILE_KEYS:
+            if value is not None and not isinstance(value, str):
+                raise ConfigurationError(f"mujoco option {key} must be a file path, got {value!r}")
+            out[key] = value
+            continue
+        if key not in OPTIONS:
+            raise ConfigurationError(
+                f'Unknown mujoco option "{key}"; options: {", ".join([*OPTIONS, "mjcf"])}'
+            )
+        text = str(value).lower() if not isinstance(value, bool) else ("on" if value else "off")
+        if text not in OPTIONS[key]:
+            raise ConfigurationError(
+                f'mujoco option {key}={value!r} is not valid; {key} is one of {", ".join(OPTIONS[key])}'
+            )
+        out[key] = text
+    return out
+
+
+def parse_mujoco_pairs(pairs: Sequence[str]) -> dict[str, str]:
+    """``["KEY=VALUE", ...]`` (the CLI's repeatable ``--mujoco``) as a checked dict.
+
+    Raises:
+        ConfigurationError: A pair without ``=``, an unknown key or a bad value.
+    """
+    out: dict[str, str] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            raise ConfigurationError(f'--mujoco takes KEY=VALUE, got "{pair}"')
+        out[key.strip()] = value.strip()
+    mujoco_options(out)
+    return out
+
+
+def file_sha256(path: str | Path) -> str:
+    """The sha256 of a file's bytes."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+# ------------------------------------------------------------------------------------------ model
+def _resolve_mesh(uri: str, robot: Robot) -> Path | None:
+    """The file of a mesh URI (``package://PKG/...``, ``file://``, relative to the URDF), or None."""
+    if uri.startswith("package://"):
+        rest = uri[len("package://") :]
+        for folder in robot.package_dirs:
+            cand = Path(folder) / rest
+            if cand.is_file():
+                return cand
+        return None
+    path = Path(uri[len("file://") :] if uri.startswith("file://") else uri)
+    if not path.is_absolute() and robot.urdf_path is not None:
+        path = Path(robot.urdf_path).parent / path
+    return path if path.is_file() else None
+
+
+def _strip_geometry(mj: Any, spec: Any, robot: Robot, keep_collisions: bool) -> list[str]:
+    """Resolve the meshes MuJoCo can read, drop the rest (all with ``keep_collisions`` False)."""
+    dropped: list[str] = []
+    usable: dict[str, str] = {}
+    for mesh in spec.meshes:
+        path = _resolve_mesh(mesh.file, robot) if keep_collisions else None
+        if path is not None and path.suffix.lower() in _MESH_FORMATS:
+            usable[mesh.name] = str(path)
+    for geom in list(spec.geoms):
+        if geom.type == mj.mjtGeom.mjGEOM_MESH and geom.meshname not in usable or not keep_collisions:
+            dropped.append(geom.name or f"geom of {geom.parent.name}")
+            spec.delete(geom)
+    for mesh in list(spec.meshes):
+        if mesh.name in usable:
+            mesh.file = usable[mesh.name]
+        else:
+            spec.delete(mesh)
+    return dropped
+
+
+def _weld(mj: Any, spec: Any, joint: Any, value: float) -> None:
+    """Weld ``joint`` at ``value``: its body's frame takes the joint's motion, the joint goes."""
+    body = joint.parent
+    if body.alt.type != mj.mjtOrientation.mjORIENTATION_QUAT:
+        raise ConfigurationError(
+            f"Cannot lock joint {joint.name}: its body {body.name} is oriented by "
+            f"{body.alt.type.name}; give it a quat"
+        )
+    quat = np.array(body.quat, dtype=float)
+    quat /= np.linalg.norm(quat)
+    rot = _quat_mat(mj, quat)
+    axis = np.array(joint.axis, dtype=float)
+    axis /= np.linalg.norm(axis)
+    if joint.type == mj.mjtJoint.mjJNT_HINGE:
+        turn = np.zeros(4)
+        mj.mju_axisAngle2Quat(turn, axis, value)
+        anchor = np.array(joint.pos, dtype=float)
+        shift = anchor - _quat_mat(mj, turn) @ anchor
+        new_quat = np.zeros(4)
+        mj.mju_mulQuat(new_quat, quat, turn)
+        body.quat = new_quat
+        body.pos = np.array(body.pos) + rot @ shift
+    elif joint.type == mj.mjtJoint.mjJNT_SLIDE:
+        body.pos = np.array(body.pos) + rot @ (axis * value)
+    else:
+        raise ConfigurationError(f"Cannot lock joint {joint.name}: it is a {joint.type.name} joint")
+    for eq in list(spec.equalities):  # a mimic constraint on a welded joint goes with it
+        if joint.name in (eq.name1, eq.name2):
+            spec.delete(eq)
+    spec.delete(joint)
+
+
+def _quat_mat(mj: Any, quat: np.ndarray) -> np.ndarray:
+    """The rotation matrix (3, 3) of a unit quaternion (MuJoCo's ``mju_quat2Mat``)."""
+    mat = np.zeros(9)
+    mj.mju_quat2Mat(mat, quat)
+    return mat.reshape(3, 3)
+
+
+def _locked(robot: Robot) -> dict[str, float]:
+    from .records import locked_values
+
+    values = locked_values(robot)
+    bad = [name for name, val in values.items() if isinstance(val, list)]
+    if bad:
+        raise ConfigurationError(f"The MuJoCo plant cannot lock multi-coordinate joints {bad}")
+    return {name: float(val) for name, val in values.items()}
+
+
+def mujoco_model(robot: Robot, options: Mapping[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """The ``MjModel`` of the robot (its URDF or ``options["mjcf"]``) and what was done to it.
+
+    Args:
+        robot: The true robot (its URDF, package folders, locked joints and gravity).
+        options: Full options (:func:`mujoco_options`).
+
+    Returns:
+        (model, info): info holds the model's source, the geoms dropped, the bodies whose
+        inertia was raised to :data:`BOUND_INERTIA`, and MuJoCo's version.
+
+    Raises:
+        ConfigurationError: An MJCF that cannot be read or does not match the URDF's joints.
+        URDFError: MuJoCo cannot compile the URDF.
+    """
+    mj = import_mujoco()
+    mjcf = options.get("mjcf")
+    locked = _locked(robot)
+    info: dict[str, Any] = {"mujoco": mj.__version__}
+    if mjcf:
+        path = Path(mjcf).expanduser().resolve()
+        if not path.is_file():
+            raise ConfigurationError(f"MJCF {mjcf}: file does not exist")
+        digest = file_sha256(path)
+        want = options.get("mjcf_sha256")
+        if want and want != digest:
+            raise ConfigurationError(f"The MJCF {path} changed since the run (sha256 {digest} != {want})")
+        try:
+            spec = mj.MjSpec.from_file(str(path))
+        except Exception as err:  # MuJoCo's parser raises ValueError with its text
+            raise ConfigurationError(f"MJCF {path}: MuJoCo cannot read it: {err}") from None
+        info.update(source="mjcf", mjcf=str(path), mjcf_sha256=digest)
+        names = {j.name for j in spec.joints}
+        for name, value in locked.items():
+            if name in names:
+                _weld(mj, spec, spec.joint(name), value)
+        _match_joints([j.name for j in spec.joints], robot, "MJCF")
+        info["dropped_geoms"] = []
+    else:
+        if robot.urdf_path is None:
+            raise ConfigurationError(f"Robot {robot.name} has no URDF for MuJoCo to compile")
+        try:
+            spec = mj.MjSpec.from_file(str(robot.urdf_path))
+        except Exception as err:
+            raise URDFError(str(robot.urdf_path), f"MuJoCo cannot read it: {err}") from None
+        comp = spec.compiler
+        comp.fusestatic, comp.discardvisual, comp.balanceinertia = True, True, False
+        comp.inertiafromgeom = mj.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+        comp.boundmass, comp.boundinertia = 0.0, BOUND_INERTIA
+        spec.strippath = False
+        info["dropped_geoms"] = _strip_geometry(mj, spec, robot, options["contacts"] == "on")
+        for name, value in locked.items():
+            _weld(mj, spec, spec.joint(name), value)
+        spec.option.gravity = np.array(robot.model.gravity.linear, dtype=float)
+        info.update(source="urdf", urdf=str(robot.urdf_path))
+    try:
+        model = spec.compile()
+    except Exception as err:
+        where = mjcf or str(robot.urdf_path)
+        raise ConfigurationError(f"MuJoCo cannot compile {where}: {err}".replace("\n", " ")) from None
+    if not mjcf:
+        raised = [
+            model.body(b).name
+            for b in range(1, model.nbody)
+            if np.any(model.body_inertia[b] == BOUND_INERTIA)
+        ]
+        info["inertia_raised"] = raised
+    _match_joints([model.joint(j).name for j in range(model.njnt)], robot, "MuJoCo model")
+    return model, info
+
+
+def _match_joints(names: Sequence[str], robot: Robot, what: str) -> None:
+    """Raise unless the MuJoCo joints are the URDF's controlled joints (by name)."""
+    extra = [n for n in names if n not in robot.joint_names]
+    if extra:
+        raise ConfigurationError(
+            f'{what} joint "{extra[0]}" is not a joint of the URDF {robot.name} '
+            f"(its joints: {', '.join(robot.joint_names)}; "
+            f"locked: {', '.join(robot.locked_joints) or 'none'})"
+        )
+    missing = [n for n in robot.joint_names if n not in names]
+    if missing:
+        raise ConfigurationError(
+            f'URDF joint "{missing[0]}" of {robot.name} is missing from the {what} '
+            f"(its joints: {', '.join(names) or 'none'})"
+        )
+
+
+# ------------------------------------------------------------------------------------------ plant
+class MujocoPlant:
+    """A plant integrated by MuJoCo, behind the same calls as :class:`~smnn_pin.plant.Plant`.
+
+    Args:
+        plant: The plant to realise (its true robot, friction, disturbance, payload events,
+            torque limits), as :func:`~smnn_pin.scenario.build` makes it.
+        options: MuJoCo options (:data:`OPTIONS`, plus ``mjcf``); missing keys take defaults.
+
+    Raises:
+        OptionalDependencyError: mujoco is not installed.
+        ConfigurationError: Bad options, or a model that does not match the robot.
+    """
+
+    def __init__(self, plant: Plant, options: Mapping[str, Any] | None = None):
+        self.mj = mj = import_mujoco()
+        self.description = plant
+        self.robot = plant.robot
+        self.nv, self.nq = plant.nv, plant.robot.nq
+        self.friction, self.disturbance = plant.friction, plant.disturbance
+        self.payload_events = plant.payload_events
+        self.initial_payload = plant.initial_payload
+        self.torque_limit = plant.torque_limit
+        self.options = mujoco_options(options)
+        self.model, self.info = mujoco_model(self.robot, self.options)
+        m = self.model
+        self.data = mj.MjData(m)
+        self._joint_maps()
+        self._set_flags()
+        if self.options.get("mjcf"):
+            self._check_anchors()
+        # the model's own joint dynamics, then the scenario's friction on top
+        if self.options["dynamics"] == "off":
+            m.dof_damping[:] = 0.0
+            m.dof_armature[:] = 0.0
+            m.dof_frictionloss[:] = 0.0
+        self.model_damping = m.dof_damping[self.dofs].copy()
+        self.model_frictionloss = m.dof_frictionloss[self.dofs].copy()
+        if self.friction is not None:
+            m.dof_damping[self.dofs] = self.model_damping + self.friction.viscous
+            m.dof_frictionloss[self.dofs] = self.model_frictionloss + self.friction.coulomb
+        self._inertia0 = (m.body_mass.copy(), m.body_ipos.copy(), m.body_iquat.copy(), m.body_inertia.copy())
+        self._payload_cache: dict[Payload, tuple[int, np.ndarray]] = {}
+        self._next_event = 0
+        self.version = mj.__version__
+        self.reset()
+
+    # ------------------------------------------------------------------ setup
+    def _joint_maps(self) -> None:
+        """Per joint of the robot: its MuJoCo qpos and dof addresses, and whether it is continuous."""
+        m, model = self.model, self.robot.model
+        qadr, dadr, cont, q_idx, v_idx = [], [], [], [], []
+        for i in range(1, model.njoints):
+            joint = model.joints[i]
+            jid = m.joint(model.names[i]).id
+            kind = m.jnt_type[jid]
+            prismatic = joint.shortname() in _PRISMATIC
+            want = self.mj.mjtJoint.mjJNT_SLIDE if prismatic else self.mj.mjtJoint.mjJNT_HINGE
+            if kind != want:
+                raise ConfigurationError(
+                    f"Joint {model.names[i]} is a {self.mj.mjtJoint(kind).name} in MuJoCo, "
+                    f"a {joint.shortname()} in the URDF"
+                )
+            qadr.append(int(m.jnt_qposadr[jid]))
+            dadr.append(int(m.jnt_dofadr[jid]))
+            cont.append(joint.nq == 2)
+            q_idx.append(joint.idx_q)
+            v_idx.append(joint.idx_v)
+        self.qadr, self.dofs = np.array(qadr), np.array(dadr)
+        self.continuous = np.array(cont, dtype=bool)
+        self.q_idx, self.v_idx = np.array(q_idx), np.array(v_idx)
+        self.qpos0 = np.array(m.qpos0[self.qadr])
+        self.euclidean = not self.continuous.any()
+        # a joint order that is MuJoCo's own lets states be copied as slices
+        self._plain = bool(
+            self.euclidean
+            and np.array_equal(self.qadr, np.arange(m.nq))
+            and np.array_equal(self.dofs, np.arange(m.nv))
+            and np.array_equal(self.v_idx, np.arange(self.nv))
+            and m.nq == self.nq
+            and not np.any(self.qpos0)
+        )
+
+    def _set_flags(self) -> None:
+        mj, opt = self.mj, self.model.opt
+        opt.integrator = {
+            "implicitfast": mj.mjtIntegrator.mjINT_IMPLICITFAST,
+            "rk4": mj.mjtIntegrator.mjINT_RK4,
+            "implicit": mj.mjtIntegrator.mjINT_IMPLICIT,
+            "euler": mj.mjtIntegrator.mjINT_EULER,
+        }[self.options["integrator"]]
+        bits = mj.mjtDisableBit
+        flags = int(opt.disableflags) | int(bits.mjDSBL_AUTORESET)  # a diverging state reaches the loop
+        if self.options["contacts"] == "off":
+            flags |= int(bits.mjDSBL_CONTACT)
+        if self.options["limits"] == "off":
+            flags |= int(bits.mjDSBL_LIMIT)
+        if self.options.get("mjcf"):
+            flags |= int(bits.mjDSBL_ACTUATION)  # the controller's torque is the only actuation
+        opt.disableflags = flags
+
+    def _check_anchors(self) -> None:
+        """An MJCF's joints sit where the URDF's are (anchors and axes at the home posture)."""
+        mj, m, d, model = self.mj, self.model, self.data, self.robot.model
+        data = model.createData()
+        q = self.robot.q_home
+        self._set_state(q, np.zeros(self.nv))
+        mj.mj_kinematics(m, d)
+        pin.computeJointJacobians(model, data, q)
+        for i in range(1, model.njoints):
+            name = model.names[i]
+            jid = m.joint(name).id
+            placement = data.oMi[i]
+            col = pin.getJointJacobian(model, data, i, pin.LOCAL)[:, model.joints[i].idx_v]
+            axis = placement.rotation @ (col[:3] if np.linalg.norm(col[:3]) > 0.5 else col[3:])
+            gap_p = np.linalg.norm(d.xanchor[jid] - placement.translation)
+            gap_a = np.linalg.norm(d.xaxis[jid] - axis)
+            if gap_p > ANCHOR_TOLERANCE or gap_a > ANCHOR_TOLERANCE:
+                raise ConfigurationError(
+                    f"MJCF joint {name} is not where the URDF has it at the home posture: anchor "
+                    f"{np.round(d.xanchor[jid], 6).tolist()} vs "
+                    f"{np.round(placement.translation, 6).tolist()} m, "
+                    f"axis {np.round(d.xaxis[jid], 6).tolist()} vs {np.round(axis, 6).tolist()}"
+                )
+
+    # ------------------------------------------------------------------ state
+    def _set_state(self, q: np.ndarray, v: np.ndarray) -> None:
+        d = self.data
+        if self._plain:
+            d.qpos[:] = q
+            d.qvel[:] = v
+            return
+        qpos = np.empty(len(self.qadr))
+        for k, (iq, cont) in enumerate(zip(self.q_idx, self.continuous)):
+            qpos[k] = np.arctan2(q[iq + 1], q[iq]) if cont else q[iq]
+        d.qpos[self.qadr] = qpos + self.qpos0
+        d.qvel[self.dofs] = v[self.v_idx]
+
+    def _get_state(self) -> tuple[np.ndarray, np.ndarray]:
+        d = self.data
+        if self._plain:
+            return d.qpos.copy(), d.qvel.copy()
+        q, v = np.empty(self.nq), np.empty(self.nv)
+        angles = d.qpos[self.qadr] - self.qpos0
+        for k, (iq, cont) in enumerate(zip(self.q_idx, self.continuous)):
+            if cont:
+                q[iq], q[iq + 1] = np.cos(angles[k]), np.sin(angles[k])
+            else:
+                q[iq] = angles[k]
+        v[self.v_idx] = d.qvel[self.dofs]
+        return q, v
+
+    def reset(self) -> None:
+        """Back to the start: the initial payload (if any), no event applied, MuJoCo's data reset."""
+        m = self.model
+        for field, saved in zip((m.body_mass, m.body_ipos, m.body_iquat, m.body_inertia), self._inertia0):
+            field[:] = saved
+        self.mj.mj_resetData(m, self.data)
+        self._next_event = 0
+        self.payload: Payload | None = None
+        self._set_payload(self.initial_payload)
+
+    # ----------------------------------------------------------------- events
+    def _payload_body(self, payload: Payload) -> tuple[int, np.ndarray]:
+        """The MuJoCo body that carries the payload, and the payload's position in its frame."""
+        if payload not in self._payload_cache:
+            mj, m, d, robot = self.mj, self.model, self.data, self.robot
+            frame = robot.model.frames[robot.frame_id(payload.frame)]
+            name = robot.model.names[frame.parentJoint]
+            if frame.parentJoint == 0:
+                raise ConfigurationError(f"Payload frame {payload.frame} does not move (it is on the base)")
+            body = int(m.jnt_bodyid[m.joint(name).id])
+            # the payload's world position at the home posture, in both models
+            data = robot.model.createData()
+            pin.framesForwardKinematics(robot.model, data, robot.q_home)
+            world = data.oMf[robot.frame_id(payload.frame)].act(np.asarray(payload.offset, dtype=float))
+            saved = (d.qpos.copy(), d.qvel.copy())
+            self._set_state(robot.q_home, np.zeros(self.nv))
+            mj.mj_kinematics(m, d)
+            local = d.xmat[body].reshape(3, 3).T @ (world - d.xpos[body])
+            d.qpos[:], d.qvel[:] = saved
+            self._payload_cache[payload] = (body, local)
+        return self._payload_cache[payload]
+
+    def _set_payload(self, payload: Payload | None) -> None:
+        """The payload-carrying body's mass, CoM and inertia with ``payload`` (None: without)."""
+        mj, m = self.mj, self.model
+        mass0, ipos0, iquat0, inertia0 = self._inertia0
+        touched = set()
+        if self.payload is not None:
+            touched.add(self._payload_body(self.payload)[0])
+        if payload is not None:
+            touched.add(self._payload_body(payload)[0])
+        for b in touched:
+            m.body_mass[b], m.body_ipos[b] = mass0[b], ipos0[b]
+            m.body_iquat[b], m.body_inertia[b] = iquat0[b], inertia0[b]
+        if payload is not None and payload.mass > 0:
+            body, local = self._payload_body(payload)
+            rot = _quat_mat(mj, iquat0[body])
+            own = pin.Inertia(float(mass0[body]), ipos0[body].copy(), rot @ np.diag(inertia0[body]) @ rot.T)
+            total = own + pin.Inertia(float(payload.mass), local, np.zeros((3, 3)))
+            principal, axes = np.linalg.eigh(np.asarray(total.inertia))
+            if np.linalg.det(axes) < 0:
+                axes[:, 0] = -axes[:, 0]
+            quat = np.zeros(4)
+            mj.mju_mat2Quat(quat, axes.flatten())
+            m.body_mass[body], m.body_ipos[body] = total.mass, np.asarray(total.lever)
+            m.body_iquat[body], m.body_inertia[body] = quat, principal
+        if touched:
+            mj.mj_setConst(m, self.data)
+        self.payload = payload
+
+    def scheduled_events(self) -> list[tuple[float, str]]:
+        """(time, label) of every planned change (as :meth:`Plant.scheduled_events`)."""
+        return self.description.scheduled_events()
+
+    def next_event_time(self) -> float:
+        """Earliest pending payload event (inf if none)."""
+        events = self.payload_events
+        return events[self._next_event].t if self._next_event < len(events) else np.inf
+
+    def apply_events(self, t: float) -> list[str]:
+        """Apply the payload events due at or before ``t``; return their labels."""
+        applied = []
+        events = self.payload_events
+        while self._next_event < len(events) and events[self._next_event].t <= t + 1e-12:
+            event = events[self._next_event]
+            self._set_payload(event.payload)
+            applied.append(event.describe())
+            self._next_event += 1
+        return applied
+
+    def limit(self, tau: np.ndarray) -> np.ndarray:
+        """The torque (nv,) the actuators apply (clipped per joint when limited)."""
+        if self.torque_limit is None:
+            return np.asarray(tau)
+        return np.clip(tau, -self.torque_limit, self.torque_limit)
+
+    # --------------------------------------------------------------- dynamics
+    def _disturbance_callback(self, tau: np.ndarray) -> Callable[[Any, Any], None]:
+        """MuJoCo's control callback: ``qfrc_applied = tau - TL(t)`` at every stage's time."""
+        dist = self.disturbance
+        assert dist is not None
+        amp, omega, t_on, law = dist.amplitude, float(dist.omega), float(dist.t_on), Disturbance.law
+        dofs, plain = self.dofs, self._plain
+
+        def control(m: Any, d: Any) -> None:
+            t = d.time
+            force = tau - law(amp, omega, t) if t >= t_on else tau
+            if plain:
+                d.qfrc_applied[:] = force
+            else:
+                d.qfrc_applied[dofs] = force
+
+        return control
+
+    def advance(
+        self, t0: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n_sub: int, h: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``n_sub`` MuJoCo steps of size ``h`` from (q, v) at ``t0`` with the applied torque ``tau`` held.
+
+        Returns:
+            (q, v) at ``t0 + n_sub h``.
+        """
+        mj, m, d = self.mj, self.model, self.data
+        m.opt.timestep = h
+        self._set_state(q, v)
+        d.time = t0
+        tau = np.asarray(tau, dtype=float)
+        if self._plain:
+            d.qfrc_applied[:] = tau
+        else:
+            d.qfrc_applied[self.dofs] = tau
+        dist = self.disturbance
+        if dist is not None and t0 + n_sub * h > dist.t_on:
+            previous = mj.get_mjcb_control()
+            mj.set_mjcb_control(self._disturbance_callback(tau))
+            try:
+                # one step at a time, each from t0 + j h: the stage times (t0 + j h) + c h are then the
+                # Pinocchio plant's to the bit, so both see TL switch on at the same stage
+                step = mj.mj_step
+                for j in range(n_sub):
+                    d.time = t0 + j * h
+                    step(m, d)
+            finally:
+                mj.set_mjcb_control(previous)
+        else:
+            mj.mj_step(m, d, n_sub)
+        return self._get_state()
+
+    # ----------------------------------------------------------- loop adapter
+    def batch_of_one(self) -> _MujocoBatch:
+        """This plant behind the batch interface the lockstep loop drives (a batch of one)."""
+        return _MujocoBatch(self)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-data form, for result files: the plant's description, MuJoCo's options and model."""
+        out = self.description.to_dict()
+        out["kind"] = "mujoco"
+        out["mujoco"] = {
+            "version": self.version,
+            "options": {k: v for k, v in self.options.items() if v is not None},
+            "timestep": float(self.model.opt.timestep),
+            **{k: v for k, v in self.info.items() if k != "mujoco"},
+        }
+        return out
+
+
+class _MujocoBatch:
+    """A :class:`MujocoPlant` as the batch of one that :class:`~smnn_pin.simulate.Lockstep` steps."""
+
+    def __init__(self, plant: MujocoPlant):
+        self.plant = plant
+        self.plants = [plant]
+        self.euclidean = plant.robot.is_euclidean
+        self.any_limit = plant.torque_limit is not None
+        self.size = 1
+
+    def reset(self) -> None:
+        self.plant.reset()
+
+    def next_event_time(self) -> float:
+        return self.plant.next_event_time()
+
+    def apply_events(self, t: float) -> list[tuple[int, str]]:
+        return [(0, label) for label in self.plant.apply_events(t)]
+
+    def limit(self, tau: np.ndarray) -> np.ndarray:
+        return self.plant.limit(tau[0])[None]
+
+    def keep(self, mask: np.ndarray) -> None:
+        if not mask[0]:
+            self.plants = []
+            self.size = 0
+
+    def stepper(self, n_sub: int, h: float) -> Callable[..., tuple[np.ndarray, np.ndarray, float]]:
+        advance = self.plant.advance
+
+        def step(t0: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> Any:
+            q1, v1 = advance(t0, q[0], v[0], tau[0], n_sub, h)
+            return q1[None], v1[None], float(np.vdot(q1, q1) + np.vdot(v1, v1))
+
+        return step
