@@ -14,7 +14,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .exceptions import SmnnPinError
+from .exceptions import ConfigurationError, SmnnPinError
 
 #: Modules that add subcommands (each has ``add_cli(subparsers)``).
 COMMAND_MODULES: tuple[str, ...] = (
@@ -105,7 +105,54 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
         default=[],
         help="folder that package:// mesh URIs resolve against (repeatable)",
     )
+    add_plant_arguments(p)
     add_motion_arguments(p)
+
+
+def add_plant_arguments(p: argparse.ArgumentParser) -> None:
+    """The flags that choose the true system's simulator (see docs/studies/mujoco.md)."""
+    p.add_argument(
+        "--plant",
+        default="pinocchio",
+        choices=["pinocchio", "mujoco"],
+        help="simulator of the true system: pinocchio (ABA + RK4, default) or mujoco "
+        "(needs smnn_pin[mujoco])",
+    )
+    p.add_argument(
+        "--mujoco",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="MuJoCo option (repeatable): integrator=implicitfast|rk4|implicit|euler, contacts=on|off, "
+        "limits=on|off, dynamics=on|off (the model's joint damping/armature/frictionloss)",
+    )
+    p.add_argument(
+        "--mjcf",
+        default=None,
+        metavar="FILE.xml",
+        help="MuJoCo model of the robot for --plant mujoco (joints matched to the URDF's by name; "
+        "default: the URDF compiled by MuJoCo)",
+    )
+
+
+def plant_from_args(args: argparse.Namespace) -> tuple[str, dict[str, Any]]:
+    """(plant, mujoco options) from the parsed flags.
+
+    Raises:
+        ConfigurationError: --mujoco or --mjcf without --plant mujoco, or a bad option.
+        OptionalDependencyError: --plant mujoco without mujoco installed.
+    """
+    from .plants.mujoco import import_mujoco, parse_mujoco_pairs
+
+    plant = getattr(args, "plant", "pinocchio")
+    options: dict[str, Any] = parse_mujoco_pairs(getattr(args, "mujoco", None) or [])
+    if getattr(args, "mjcf", None):
+        options["mjcf"] = str(Path(args.mjcf).expanduser().resolve())
+    if options and plant != "mujoco":
+        raise ConfigurationError("--mujoco and --mjcf apply to the MuJoCo plant: add --plant mujoco")
+    if plant == "mujoco":
+        import_mujoco()
+    return plant, options
 
 
 def add_motion_arguments(p: argparse.ArgumentParser) -> None:
@@ -180,6 +227,7 @@ def scenario_from_args(args: argparse.Namespace) -> Any:
     """A :class:`~smnn_pin.scenario.Scenario` from the parsed flags."""
     from .scenario import Scenario
 
+    plant, mujoco = plant_from_args(args)
     return Scenario(
         robot=args.robot,
         controller=args.controller if getattr(args, "preset", None) is None else f"smnn:{args.preset}",
@@ -199,6 +247,8 @@ def scenario_from_args(args: argparse.Namespace) -> Any:
         package_dirs=tuple(args.package_dir),
         reference_model=getattr(args, "reference_model", False),
         end_effector=getattr(args, "ee_frame", None),
+        plant=plant,
+        mujoco=mujoco,
     )
 
 

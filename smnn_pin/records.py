@@ -100,6 +100,12 @@ def recorded_scenario(scenario: Any, robot: Robot) -> dict[str, Any]:
     if Path(str(scenario.robot)).is_file():  # a URDF path: absolute, so a rerun from elsewhere finds it
         changes["robot"] = str(Path(scenario.robot).resolve())
     changes["package_dirs"] = tuple(str(Path(p).resolve()) for p in scenario.package_dirs)
+    mjcf = (getattr(scenario, "mujoco", None) or {}).get("mjcf")
+    if mjcf and Path(mjcf).is_file():  # an MJCF: absolute, with its sha256 (a rerun checks it)
+        from .motion.files import file_sha256
+
+        path = str(Path(mjcf).resolve())
+        changes["mujoco"] = {**scenario.mujoco, "mjcf": path, "mjcf_sha256": file_sha256(path)}
     full = replace(scenario, **changes)
     d: dict[str, Any] = full.to_dict()
     return d

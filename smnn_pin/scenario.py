@@ -34,12 +34,15 @@ from .controllers import make_controller
 from .controllers.base import Controller
 from .exceptions import ConfigurationError, SimulationDiverged
 from .plant import Disturbance, Friction, PayloadEvent, Plant
+from .plants.mujoco import mujoco_options
 from .references import Command, Reference
 from .robot import Payload, Robot, load_robot
 from .sensors import make_sensor
 from .simulate import SimulationResult, simulate
 
 PAPER_ROBOT = "two_link_wai2003"
+#: The plants a scenario can run on.
+PLANTS = ("pinocchio", "mujoco")
 
 
 @dataclass(frozen=True)
@@ -77,6 +80,11 @@ class Scenario:
             default a file motion is tracked as given (q_m = q_d).
         end_effector: End-effector frame (payload, Cartesian paths); None: guessed.
         lock_values: Positions of locked joints [rad] or [m]; others: home posture.
+        plant: The true system's simulator: ``pinocchio`` (ABA + RK4, the default) or
+            ``mujoco`` (:class:`~smnn_pin.plants.mujoco.MujocoPlant`; the nominal model stays
+            the URDF's).
+        mujoco: MuJoCo's options when ``plant = "mujoco"`` (``integrator``, ``contacts``,
+            ``limits``, ``dynamics``, ``mjcf``: see :data:`~smnn_pin.plants.mujoco.OPTIONS`).
     """
 
     robot: str = PAPER_ROBOT
@@ -103,6 +111,8 @@ class Scenario:
     reference_model: bool = False
     end_effector: str | None = None
     lock_values: dict[str, float] = field(default_factory=dict)
+    plant: str = "pinocchio"
+    mujoco: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
@@ -118,6 +128,11 @@ class Scenario:
             val = getattr(self, name)
             if not (np.isfinite(val) and val >= 0):
                 raise ConfigurationError(f"{name} must be finite and >= 0, got {val}")
+        if self.plant not in PLANTS:
+            raise ConfigurationError(f'Unknown plant "{self.plant}"; plants: {", ".join(PLANTS)}')
+        if not isinstance(self.mujoco, dict):
+            raise ConfigurationError(f"mujoco must be a dict of options, got {self.mujoco!r}")
+        mujoco_options(self.mujoco)  # checks the keys and values (mujoco itself is imported by the plant)
         if self.payload_mass is not None and not (np.isfinite(self.payload_mass) and self.payload_mass >= 0):
             raise ConfigurationError(f"payload_mass must be finite and >= 0, got {self.payload_mass}")
 
@@ -366,7 +381,7 @@ def run(scenario: Scenario, *, raise_on_divergence: bool = False, sensor: Any = 
     }
     try:
         result = simulate(
-            built.plant,
+            true_plant(built),
             built.controller,
             built.reference,
             horizon=scenario.horizon,
@@ -380,6 +395,15 @@ def run(scenario: Scenario, *, raise_on_divergence: bool = False, sensor: Any = 
             raise
         result = err.result
     return end_effector_logs(result, built)
+
+
+def true_plant(built: Built) -> Any:
+    """The plant a scenario runs on: the built Pinocchio plant, or MuJoCo realising it."""
+    if built.scenario.plant == "mujoco":
+        from .plants.mujoco import MujocoPlant
+
+        return MujocoPlant(built.plant, built.scenario.mujoco)
+    return built.plant
 
 
 def end_effector_logs(result: SimulationResult, built: Built) -> SimulationResult:

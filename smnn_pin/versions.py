@@ -8,7 +8,7 @@ import sys
 from typing import Any
 
 #: Packages whose versions a record lists (those that can change a run's numbers).
-VERSIONED = ("pin", "numpy", "scipy", "ruckig", "toppra", "example-robot-data", "matplotlib")
+VERSIONED = ("pin", "numpy", "scipy", "ruckig", "toppra", "example-robot-data", "matplotlib", "mujoco")
 
 
 def versions() -> dict[str, str]:

@@ -82,6 +82,8 @@ def unbatchable_reason(scenario: Scenario, built: Built | None = None) -> str | 
         scenario: The scenario.
         built: The scenario built (to check the controller object); optional.
     """
+    if scenario.plant != "pinocchio":
+        return f"the {scenario.plant} plant runs member by member"
     factory = REGISTRY.get(scenario.controller)
     ctrl: Any = factory if built is None else built.controller
     cls = ctrl if isinstance(ctrl, type) else type(ctrl)

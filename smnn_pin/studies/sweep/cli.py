@@ -32,6 +32,7 @@ AXIS_FLAGS = {
     "--ts": "ts",
     "--lam-axis": "lam",
     "--hidden-axis": "hidden",
+    "--plant": "plant",
 }
 
 
@@ -50,7 +51,9 @@ def sweep_from_args(args: argparse.Namespace) -> Sweep:
     base_args.case = axes.get("case", [1])[0]
     base_args.reference = axes.get("reference", ["sinusoid"])[0]
     base_args.ts = axes.get("ts", [1e-3])[0]
-    for axis in ("case", "reference", "ts"):  # a single value is part of the base, not an axis
+    plants = axes.get("plant", ["pinocchio"])
+    base_args.plant = "mujoco" if "mujoco" in plants else plants[0]  # (its --mujoco options apply)
+    for axis in ("case", "reference", "ts", "plant"):  # a single value is part of the base, not an axis
         if len(axes.get(axis, ())) == 1:
             del axes[axis]
     return Sweep(
@@ -123,6 +126,9 @@ def add_cli(subparsers: Any) -> None:
     p.add_argument("--ts", default=None, help="axis: controller periods [s] (default 0.001)")
     p.add_argument("--lam-axis", default=None, help="axis: lam values [1/s] (scalar per run)")
     p.add_argument("--hidden-axis", default=None, help="axis: SMNN hidden neuron counts")
+    p.add_argument(
+        "--plant", default=None, help="axis: plants, e.g. pinocchio,mujoco (MuJoCo runs go one by one)"
+    )
     p.add_argument(
         "--scheduler", default=None, help="Dask scheduler address tcp://HOST:PORT (default: local)"
     )

@@ -72,6 +72,7 @@ def _rows_of(run: Run, result: Any, mode: str, built: Any = None) -> dict[str, A
 def _single_result(sc: Any, robots: Any, built: Any = None) -> Any:
     """A scenario run alone (``scenario.run`` with the cached robot), diverged or not."""
     from ...scenario import run as run_scenario
+    from ...scenario import true_plant
     from ...simulate import simulate
 
     if getattr(sc, "sensor", None) is not None:  # the sensor set-up lives in scenario.run
@@ -79,7 +80,12 @@ def _single_result(sc: Any, robots: Any, built: Any = None) -> Any:
     built = built or robots.build(sc)
     try:
         return simulate(
-            built.plant, built.controller, built.reference, horizon=sc.horizon, ts=sc.ts, substep=sc.substep
+            true_plant(built),
+            built.controller,
+            built.reference,
+            horizon=sc.horizon,
+            ts=sc.ts,
+            substep=sc.substep,
         )
     except SimulationDiverged as err:
         if err.result is None:

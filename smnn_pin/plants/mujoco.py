@@ -18,7 +18,7 @@ A :class:`MujocoPlant` holds one ``mujoco.MjModel`` and its ``MjData`` (as mink'
   a stated modelling difference); the payload is the mass, centre of mass and inertia of
   the body that carries it from its time on (``mj_setConst`` after the change). The
   model's own joint damping, armature and frictionloss (the URDF's ``<dynamics>``, or the
-  MJCF's) stay unless ``dynamics=off``. An MJCF's actuators are disabled.
+  MJCF's) stay unless ``dynamics=off``. An MJCF's actuators are removed.
 * **The options** (:data:`OPTIONS`): ``integrator`` (``implicitfast`` by default, MuJoCo's
   realistic choice; ``rk4`` for the fidelity check), ``contacts``, ``limits``, ``dynamics``
   (``on`` by default); the timestep is the run's substep h.
@@ -36,16 +36,16 @@ that bound and leaves every real link alone. It changes M(q) by at most
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import ConfigurationError, OptionalDependencyError, URDFError
-from .plant import Disturbance, Plant
-from .robot import Payload, Robot
+from ..exceptions import ConfigurationError, OptionalDependencyError, ShapeError, URDFError
+from ..plant import Disturbance, Plant
+from ..robot import Payload, Robot
+from ..simulate import check_times
 
 __all__ = [
     "BOUND_INERTIA",
@@ -132,11 +132,6 @@ def parse_mujoco_pairs(pairs: Sequence[str]) -> dict[str, str]:
     return out
 
 
-def file_sha256(path: str | Path) -> str:
-    """The sha256 of a file's bytes."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 # ------------------------------------------------------------------------------------------ model
 def _resolve_mesh(uri: str, robot: Robot) -> Path | None:
     """The file of a mesh URI (``package://PKG/...``, ``file://``, relative to the URDF), or None."""
@@ -213,7 +208,7 @@ def _quat_mat(mj: Any, quat: np.ndarray) -> np.ndarray:
 
 
 def _locked(robot: Robot) -> dict[str, float]:
-    from .records import locked_values
+    from ..records import locked_values
 
     values = locked_values(robot)
     bad = [name for name, val in values.items() if isinstance(val, list)]
@@ -245,6 +240,8 @@ def mujoco_model(robot: Robot, options: Mapping[str, Any]) -> tuple[Any, dict[st
         path = Path(mjcf).expanduser().resolve()
         if not path.is_file():
             raise ConfigurationError(f"MJCF {mjcf}: file does not exist")
+        from ..motion.files import file_sha256
+
         digest = file_sha256(path)
         want = options.get("mjcf_sha256")
         if want and want != digest:
@@ -254,6 +251,11 @@ def mujoco_model(robot: Robot, options: Mapping[str, Any]) -> tuple[Any, dict[st
         except Exception as err:  # MuJoCo's parser raises ValueError with its text
             raise ConfigurationError(f"MJCF {path}: MuJoCo cannot read it: {err}") from None
         info.update(source="mjcf", mjcf=str(path), mjcf_sha256=digest)
+        # the controller's torque is the only actuation: the MJCF's actuators go (disabling
+        # actuation instead would also silence the control callback that applies TL)
+        info["removed_actuators"] = [a.name or f"actuator {i}" for i, a in enumerate(spec.actuators)]
+        for actuator in list(spec.actuators):
+            spec.delete(actuator)
         names = {j.name for j in spec.joints}
         for name, value in locked.items():
             if name in names:
@@ -337,6 +339,8 @@ class MujocoPlant:
         self.model, self.info = mujoco_model(self.robot, self.options)
         m = self.model
         self.data = mj.MjData(m)
+        #: Workspace for MuJoCo calls that overwrite the state (mj_setConst, forward kinematics).
+        self.scratch = mj.MjData(m)
         self._joint_maps()
         self._set_flags()
         if self.options.get("mjcf"):
@@ -354,6 +358,8 @@ class MujocoPlant:
         self._inertia0 = (m.body_mass.copy(), m.body_ipos.copy(), m.body_iquat.copy(), m.body_inertia.copy())
         self._payload_cache: dict[Payload, tuple[int, np.ndarray]] = {}
         self._next_event = 0
+        self._n_sub: tuple[float, int] | None = None
+        self.substep = float(plant.substep)
         self.version = mj.__version__
         self.reset()
 
@@ -407,16 +413,14 @@ class MujocoPlant:
             flags |= int(bits.mjDSBL_CONTACT)
         if self.options["limits"] == "off":
             flags |= int(bits.mjDSBL_LIMIT)
-        if self.options.get("mjcf"):
-            flags |= int(bits.mjDSBL_ACTUATION)  # the controller's torque is the only actuation
         opt.disableflags = flags
 
     def _check_anchors(self) -> None:
         """An MJCF's joints sit where the URDF's are (anchors and axes at the home posture)."""
-        mj, m, d, model = self.mj, self.model, self.data, self.robot.model
+        mj, m, d, model = self.mj, self.model, self.scratch, self.robot.model
         data = model.createData()
         q = self.robot.q_home
-        self._set_state(q, np.zeros(self.nv))
+        self._set_state(q, np.zeros(self.nv), d)
         mj.mj_kinematics(m, d)
         pin.computeJointJacobians(model, data, q)
         for i in range(1, model.njoints):
@@ -436,8 +440,8 @@ class MujocoPlant:
                 )
 
     # ------------------------------------------------------------------ state
-    def _set_state(self, q: np.ndarray, v: np.ndarray) -> None:
-        d = self.data
+    def _set_state(self, q: np.ndarray, v: np.ndarray, d: Any = None) -> None:
+        d = self.data if d is None else d
         if self._plain:
             d.qpos[:] = q
             d.qvel[:] = v
@@ -462,21 +466,49 @@ class MujocoPlant:
         v[self.v_idx] = d.qvel[self.dofs]
         return q, v
 
-    def reset(self) -> None:
-        """Back to the start: the initial payload (if any), no event applied, MuJoCo's data reset."""
+    def reset(self, q0: np.ndarray | None = None, v0: np.ndarray | None = None) -> None:
+        """Back to t = 0: the initial payload (if any), no event applied, MuJoCo's data reset; state (q0, v0).
+
+        Args:
+            q0: Configuration (nq,) at t = 0; None leaves MuJoCo's reset state (``qpos0``).
+            v0: Velocity (nv,) at t = 0; default zero.
+
+        Raises:
+            ShapeError: q0 or v0 of the wrong size.
+        """
         m = self.model
         for field, saved in zip((m.body_mass, m.body_ipos, m.body_iquat, m.body_inertia), self._inertia0):
             field[:] = saved
         self.mj.mj_resetData(m, self.data)
+        m.opt.timestep = self.substep
         self._next_event = 0
         self.payload: Payload | None = None
         self._set_payload(self.initial_payload)
+        self._has_state = q0 is not None
+        if q0 is not None:
+            q = np.array(q0, dtype=float)
+            v = np.zeros(self.nv) if v0 is None else np.array(v0, dtype=float)
+            if q.shape != (self.nq,):
+                raise ShapeError("q0", (self.nq,), q.shape)
+            if v.shape != (self.nv,):
+                raise ShapeError("v0", (self.nv,), v.shape)
+            self._set_state(q, v)
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The state now: (q (nq,), v (nv,)) in the URDF's joint order and configuration space, copies.
+
+        Raises:
+            ConfigurationError: No state yet (``reset(q0, v0)`` first).
+        """
+        if not self._has_state:
+            raise ConfigurationError("The plant has no state yet: call reset(q0, v0) first")
+        return self._get_state()
 
     # ----------------------------------------------------------------- events
     def _payload_body(self, payload: Payload) -> tuple[int, np.ndarray]:
         """The MuJoCo body that carries the payload, and the payload's position in its frame."""
         if payload not in self._payload_cache:
-            mj, m, d, robot = self.mj, self.model, self.data, self.robot
+            mj, m, d, robot = self.mj, self.model, self.scratch, self.robot
             frame = robot.model.frames[robot.frame_id(payload.frame)]
             name = robot.model.names[frame.parentJoint]
             if frame.parentJoint == 0:
@@ -486,11 +518,9 @@ class MujocoPlant:
             data = robot.model.createData()
             pin.framesForwardKinematics(robot.model, data, robot.q_home)
             world = data.oMf[robot.frame_id(payload.frame)].act(np.asarray(payload.offset, dtype=float))
-            saved = (d.qpos.copy(), d.qvel.copy())
-            self._set_state(robot.q_home, np.zeros(self.nv))
+            self._set_state(robot.q_home, np.zeros(self.nv), d)
             mj.mj_kinematics(m, d)
             local = d.xmat[body].reshape(3, 3).T @ (world - d.xpos[body])
-            d.qpos[:], d.qvel[:] = saved
             self._payload_cache[payload] = (body, local)
         return self._payload_cache[payload]
 
@@ -519,7 +549,7 @@ class MujocoPlant:
             m.body_mass[body], m.body_ipos[body] = total.mass, np.asarray(total.lever)
             m.body_iquat[body], m.body_inertia[body] = quat, principal
         if touched:
-            mj.mj_setConst(m, self.data)
+            mj.mj_setConst(m, self.scratch)  # (it sets qpos to qpos0: not on the plant's state)
         self.payload = payload
 
     def scheduled_events(self) -> list[tuple[float, str]]:
@@ -574,11 +604,32 @@ class MujocoPlant:
         Returns:
             (q, v) at ``t0 + n_sub h``.
         """
-        mj, m, d = self.mj, self.model, self.data
-        m.opt.timestep = h
+        self.model.opt.timestep = h
         self._set_state(q, v)
-        d.time = t0
+        self._run(t0, np.asarray(tau, dtype=float), n_sub, h)
+        self.model.opt.timestep = self.substep
+        return self._get_state()
+
+    def step(self, t: float, tau: np.ndarray, ts: float) -> None:
+        """Advance MuJoCo's state from ``t`` to ``t + ts`` with ``tau`` (nv,) held (mj_step at the substep).
+
+        Raises:
+            ConfigurationError: No state yet, or ``ts`` not an integer multiple of the substep.
+            ShapeError: ``tau`` not (nv,).
+        """
+        if not self._has_state:
+            raise ConfigurationError("The plant has no state yet: call reset(q0, v0) first")
         tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.nv,):
+            raise ShapeError("tau", (self.nv,), tau.shape)
+        if self._n_sub is None or self._n_sub[0] != ts:
+            self._n_sub = (ts, check_times(ts, ts, self.substep)[1])
+        self._run(t, tau, self._n_sub[1], self.substep)
+
+    def _run(self, t0: float, tau: np.ndarray, n_sub: int, h: float) -> None:
+        """``n_sub`` MuJoCo steps of ``h`` from MuJoCo's state at ``t0`` with ``tau`` applied."""
+        mj, m, d = self.mj, self.model, self.data
+        d.time = t0
         if self._plain:
             d.qfrc_applied[:] = tau
         else:
@@ -598,7 +649,6 @@ class MujocoPlant:
                 mj.set_mjcb_control(previous)
         else:
             mj.mj_step(m, d, n_sub)
-        return self._get_state()
 
     # ----------------------------------------------------------- loop adapter
     def batch_of_one(self) -> _MujocoBatch:
