@@ -154,3 +154,24 @@ class Interrupted(KeyboardInterrupt):
     def exit_code(self) -> int:
         """128 + the signal number."""
         return 128 + self.signum
+
+
+class AmbiguousFrameError(FrameNameError):
+    """A frame name shared by several frames, none of which the naming rule prefers.
+
+    Attributes:
+        name: The name.
+        candidates: (name, type) of every frame with that name.
+    """
+
+    def __init__(self, name: str, candidates: Sequence[tuple[str, str]]):
+        self.name = name
+        self.valid = []
+        self.candidates = list(candidates)
+        listed = ", ".join(f"{n} ({kind})" for n, kind in self.candidates)
+        SmnnPinError.__init__(
+            self,
+            f'Frame name "{name}" is ambiguous: {len(self.candidates)} frames carry it ({listed}) and '
+            "none or several of them is a link's body frame, which a shared name means; give the frame "
+            "of a link that has a unique name",
+        )

@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from .exceptions import (
+    AmbiguousFrameError,
     ConfigurationError,
     FrameNameError,
     JointNameError,
@@ -157,7 +158,10 @@ class Robot:
             q_home = self._q_neutral.copy()
         self.q_home = self._check_q(np.asarray(q_home, dtype=float), "q_home")
         self.frame_names: list[str] = [f.name for f in model.frames]
+        self._frame_ids = _frame_index(model)
         self.end_effector = self._pick_end_effector(end_effector)
+        #: The end-effector frame's index, resolved once here (:func:`resolve_frame`).
+        self.end_effector_id = self.frame_id(self.end_effector)
         self._original_inertias = [pin.Inertia(inertia) for inertia in model.inertias]
         self.payload: Payload | None = None
 
@@ -271,14 +275,18 @@ class Robot:
 
     # ---------------------------------------------------------------- payload
     def frame_id(self, frame: str) -> int:
-        """Index of a frame by name.
+        """Index of a frame by name, by the rule of :func:`resolve_frame` (indices made at load).
 
         Raises:
             FrameNameError: The model has no such frame.
+            AmbiguousFrameError: Several frames carry the name and the rule picks none.
         """
-        if frame not in self.frame_names:
+        found = self._frame_ids.get(frame)
+        if found is None:
             raise FrameNameError(frame, self.frame_names)
-        return int(self.model.getFrameId(frame))
+        if isinstance(found, AmbiguousFrameError):
+            raise found
+        return found
 
     def set_payload(self, payload: Payload | None) -> None:
         """Attach a point-mass payload (replacing any previous one); ``None`` removes it.
@@ -352,16 +360,56 @@ class Robot:
 
     def _pick_end_effector(self, requested: str | None) -> str:
         if requested is not None:
-            if requested not in self.frame_names:
-                raise FrameNameError(requested, self.frame_names)
+            self.frame_id(requested)  # unknown or ambiguous: refused now, not at the payload event
             return requested
         last_joint = self.model.njoints - 1
-        on_last = [f.name for f in self.model.frames if f.parentJoint == last_joint]
+        # only names that resolve to a frame on the last joint (a shared name means a body frame)
+        on_last = [
+            f.name
+            for i, f in enumerate(self.model.frames)
+            if f.parentJoint == last_joint and self._frame_ids.get(f.name) == i
+        ]
         for pattern in _EE_PATTERNS:
             matches = [n for n in on_last if pattern.search(n)]
             if matches:
                 return matches[-1]
         return on_last[-1]
+
+
+def resolve_frame(model: pin.Model, name: str) -> int:
+    """Index of the frame called ``name``: the only one, or else the body frame of the link of that name.
+
+    A URDF joint and link may share a name (so100's ``gripper``), and so may a locked joint's
+    frame and a link: a shared name then means the link's body frame. With several frames of
+    the name and not exactly one body frame among them, the name is ambiguous.
+
+    Raises:
+        FrameNameError: No frame has that name.
+        AmbiguousFrameError: Lists the candidates with their types.
+    """
+    found = _frame_index(model).get(name)
+    if found is None:
+        raise FrameNameError(name, [f.name for f in model.frames])
+    if isinstance(found, AmbiguousFrameError):
+        raise found
+    return found
+
+
+def _frame_index(model: pin.Model) -> dict[str, int | AmbiguousFrameError]:
+    """Each frame name -> its index by :func:`resolve_frame`'s rule, or the error it would raise."""
+    by_name: dict[str, list[int]] = {}
+    for i, frame in enumerate(model.frames):
+        by_name.setdefault(frame.name, []).append(i)
+    out: dict[str, int | AmbiguousFrameError] = {}
+    for name, ids in by_name.items():
+        bodies = [i for i in ids if model.frames[i].type == pin.FrameType.BODY]
+        if len(ids) == 1:
+            out[name] = ids[0]
+        elif len(bodies) == 1:
+            out[name] = bodies[0]
+        else:
+            out[name] = AmbiguousFrameError(name, [(name, str(model.frames[i].type)) for i in ids])
+    return out
 
 
 def _check_model(model: pin.Model, name: str) -> None:
@@ -432,6 +480,13 @@ def _check_inertia(model: pin.Model, name: str, q: np.ndarray, urdf_path: Path |
         data = model.createData()
         M = pin.crba(model, data, q)
         M = np.triu(M) + np.triu(M, 1).T
+        if not np.all(np.isfinite(M)):
+            rows = sorted({int(i) for i in np.flatnonzero(~np.all(np.isfinite(M), axis=1))})
+            bad = [model.names[j] for j in range(1, model.njoints) if model.joints[j].idx_v in rows]
+            raise UnsupportedModelError(
+                f"Robot {name}: M(q) at the home posture is not finite in the rows of joint(s) {bad}; "
+                "check the URDF's origins, axes and inertials for inf or nan"
+            )
         diag = np.diag(M)
         zero = [
             j
@@ -458,6 +513,120 @@ def _check_inertia(model: pin.Model, name: str, q: np.ndarray, urdf_path: Path |
         "Give each moving link an <inertial> with mass > 0 and a non-zero inertia, "
         "or lock those joints (--lock NAME, locked_joints=...)"
     )
+
+
+#: Inertia rounding allowance: a violation of positive semi-definiteness or of the triangle
+#: inequality up to this fraction of the largest principal moment is accepted. Physical reason:
+#: URDFs print the six entries with a few significant digits; 3 digits move each entry, hence
+#: each principal moment, by up to 0.5 % of the largest one, and an exact thin rod or flat plate
+#: (I1 + I2 = I3, or a zero moment) must still load. The defects found in real URDFs are 9 % and more.
+INERTIA_ROUNDING = 1e-2
+
+
+@dataclass(frozen=True)
+class _UrdfFacts:
+    """What the dynamics checks read from a URDF's text: link inertials and mimic tags."""
+
+    inertials: dict[str, tuple[float, np.ndarray]]  # link -> (mass, 3x3 rotational inertia)
+    unreadable: dict[str, str]  # link -> what could not be read
+    mimic: dict[str, str]  # mimic joint -> the joint it mimics
+
+
+def _urdf_facts(urdf_path: Path | None) -> _UrdfFacts:
+    import xml.etree.ElementTree as ET
+
+    facts = _UrdfFacts({}, {}, {})
+    if urdf_path is None or not Path(urdf_path).is_file():
+        return facts
+    try:
+        root = ET.parse(urdf_path).getroot()
+    except ET.ParseError:
+        return facts
+    for link in root.iter("link"):
+        name, inertial = link.get("name", ""), link.find("inertial")
+        if inertial is None:
+            continue
+        mass, inertia = inertial.find("mass"), inertial.find("inertia")
+        try:
+            m = float(mass.get("value", "0")) if mass is not None else 0.0
+            e = {k: float(inertia.get(k, "0")) if inertia is not None else 0.0 for k in _INERTIA_KEYS}
+        except ValueError as err:
+            facts.unreadable[name] = f"unreadable inertial ({err})"
+            continue
+        J = np.array(
+            [
+                [e["ixx"], e["ixy"], e["ixz"]],
+                [e["ixy"], e["iyy"], e["iyz"]],
+                [e["ixz"], e["iyz"], e["izz"]],
+            ]
+        )
+        facts.inertials[name] = (m, J)
+    for joint in root.iter("joint"):
+        mimic = joint.find("mimic")
+        if mimic is not None:
+            facts.mimic[joint.get("name", "")] = mimic.get("joint", "?")
+    return facts
+
+
+_INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+
+
+def inertia_defect(mass: float, inertia: np.ndarray) -> str | None:
+    """What makes a link's mass and rotational inertia non-physical, or None.
+
+    Negative or non-finite mass; non-finite entries; a negative principal moment (not positive
+    semi-definite) or principal moments that violate the triangle inequality I1 + I2 >= I3,
+    both beyond :data:`INERTIA_ROUNDING` of the largest moment.
+    """
+    if not np.isfinite(mass):
+        return f"mass {mass} is not finite"
+    if mass < 0:
+        return f"negative mass {mass:g} kg"
+    if not np.all(np.isfinite(inertia)):
+        return "inertia entries not finite"
+    moments = np.linalg.eigvalsh(inertia)
+    allowance = INERTIA_ROUNDING * max(abs(moments).max(), 0.0)
+    shown = ", ".join(f"{x:.3g}" for x in moments)
+    if moments[0] < -allowance:
+        return f"inertia not positive semi-definite (principal moments {shown} kg m^2)"
+    if moments[0] + moments[1] < moments[2] - allowance:
+        return f"principal moments {shown} kg m^2 violate the triangle inequality I1 + I2 >= I3"
+    return None
+
+
+def _moved_links(model: pin.Model) -> set[str]:
+    """Names of the links whose body frame a joint of ``model`` moves (not fixed to the world)."""
+    return {f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint > 0}
+
+
+def _check_links_and_mimic(model: pin.Model, name: str, urdf_path: Path | None) -> None:
+    """Refuse non-physical inertials on moving links, and mimic joints among the controlled ones.
+
+    Links fixed to the world (after locking) do not enter the dynamics and are not checked.
+    Pinocchio parses ``<mimic>`` (``mimic=True``) but its forward dynamics (ABA) does not
+    support mimic joints: a mimic joint must be locked (then it no longer follows its primary).
+
+    Raises:
+        UnsupportedModelError: One line naming every link and joint at fault, and why.
+    """
+    facts = _urdf_facts(urdf_path)
+    moved = _moved_links(model)
+    problems = [f"link {link}: {why}" for link, why in facts.unreadable.items() if link in moved]
+    for link, (mass, inertia) in facts.inertials.items():
+        why = inertia_defect(mass, inertia) if link in moved else None
+        if why:
+            problems.append(f"link {link}: {why}")
+    controlled = {model.names[i] for i in range(1, model.njoints)}
+    mimics = [(j, p) for j, p in facts.mimic.items() if j in controlled]
+    if mimics:
+        listed = ", ".join(f"{j} (mimics {p})" for j, p in mimics)
+        problems.append(
+            f"URDF mimic joints {listed}: Pinocchio's forward dynamics (ABA) does not simulate mimic "
+            "joints; lock them (--lock NAME, with the joint they mimic if it must not move alone) or "
+            "control a chain without them (--tip LINK)"
+        )
+    if problems:
+        raise UnsupportedModelError(f"Robot {name} cannot be simulated: {'; '.join(problems)}")
 
 
 def check_urdf(path: Path) -> None:
@@ -580,24 +749,18 @@ def load_robot(
     elif text in example_robot_data_arms():
         from example_robot_data import robots_loader
 
-        loader_cls = robots_loader.ROBOTS[text]
-        if text in _FIXED_BASE_ARMS:
-            loader_cls = type(f"Fixed{loader_cls.__name__}", (loader_cls,), {"free_flyer": False})
-        loader = loader_cls()
-        urdf_path = Path(loader.df_path).resolve()
-        share = Path(loader.model_path).resolve().parent.parent
+        model, q_full, urdf_path, share = _example_robot_data_model(robots_loader.ROBOTS[text])
         dirs = [Path(p).resolve() for p in package_dirs] + [share]
-        model = pin.Model(loader.robot.model)
-        q_full = np.array(loader.robot.q0, dtype=float)
         name, source = text, f"example-robot-data:{text}"
     else:
         raise RobotNotFoundError(text, _valid_names())
 
     if "gravity" in sidecar:
         model.gravity.linear = np.asarray(sidecar["gravity"], dtype=float)
-    _check_model(model, name)
     full_model = pin.Model(model)
     reduced, q_lock, q_home = _lock(model, q_full, locked_joints, lock_values)
+    _check_model(reduced, name)
+    _check_links_and_mimic(reduced, name, urdf_path)
     _check_inertia(reduced, name, q_home, urdf_path)
     return Robot(
         reduced,
@@ -611,6 +774,36 @@ def load_robot(
         q_home=q_home,
         end_effector=end_effector or sidecar.get("end_effector"),
     )
+
+
+def _example_robot_data_model(loader_cls: Any) -> tuple[pin.Model, np.ndarray, Path, Path]:
+    """(model, reference posture, URDF path, share folder) of an example-robot-data loader, fixed base.
+
+    The loader's own ``__init__`` also builds the collision and visual geometry (meshes, every
+    collision pair: most of a second, seconds for tiago_dual); we need the model and the SRDF
+    posture only, which it computes as below (``RobotLoader.__init__``). A loader with its own
+    ``__init__`` (one that changes the model) is run as it is.
+    """
+    from example_robot_data.utils import RobotLoader, getModelPath, readParamsFromSrdf
+
+    own_init = any("__init__" in c.__dict__ for c in loader_cls.__mro__ if c not in (RobotLoader, object))
+    if own_init or not loader_cls.urdf_filename or loader_cls.sdf_filename:
+        fixed = type(f"Fixed{loader_cls.__name__}", (loader_cls,), {"free_flyer": False})
+        loader = fixed()
+        model = pin.Model(loader.robot.model)
+        q0 = np.array(loader.robot.q0, dtype=float)
+        return model, q0, Path(loader.df_path).resolve(), Path(loader.model_path).resolve().parent.parent
+    rel = str(Path(loader_cls.path) / loader_cls.urdf_subpath / loader_cls.urdf_filename)
+    model_path = loader_cls.model_path or getModelPath(rel, False)
+    df_path = Path(model_path) / rel
+    model = pin.buildModelFromUrdf(str(df_path))
+    q0 = pin.neutral(model)
+    if loader_cls.srdf_filename:
+        srdf = Path(model_path) / loader_cls.path / loader_cls.srdf_subpath / loader_cls.srdf_filename
+        q0 = readParamsFromSrdf(
+            model, str(srdf), False, loader_cls.has_rotor_parameters, loader_cls.ref_posture
+        )
+    return model, np.array(q0, dtype=float), df_path.resolve(), Path(model_path).resolve().parent.parent
 
 
 def _package_roots(path: Path) -> list[Path]:

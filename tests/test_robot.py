@@ -265,10 +265,11 @@ def test_locked_panda_fingers_reduce_the_model(rng):
 
 
 def test_lock_values_hold_the_locked_joint():
+    # finger 2 mimics finger 1 in the URDF: it is the one to lock (a controlled mimic joint is refused)
     robot = load_robot(
-        "panda", locked_joints=["panda_finger_joint1"], lock_values={"panda_finger_joint1": 0.02}
+        "panda", locked_joints=["panda_finger_joint2"], lock_values={"panda_finger_joint2": 0.02}
     )
-    finger = robot.full_model.joints[robot.full_model.getJointId("panda_finger_joint1")]
+    finger = robot.full_model.joints[robot.full_model.getJointId("panda_finger_joint2")]
     assert robot.q_lock[finger.idx_q] == 0.02
     assert robot.nv == 8
 
