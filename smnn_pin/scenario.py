@@ -216,6 +216,7 @@ _SHAPE_NAMES = ("sinusoid", "triangle", "constant")
 #: Gripper joints of example-robot-data arms, locked by default (as in the zoo).
 _GRIPPERS: dict[str, tuple[str, ...]] = {
     "panda": ("panda_finger_joint1", "panda_finger_joint2"),
+    "panda_collision": ("panda_finger_joint1", "panda_finger_joint2"),
     "z1": ("jointGripper",),
     "so101": ("gripper",),
 }
@@ -249,7 +250,47 @@ def generic_reference(robot: Robot, kind: str, amplitude: float, wn: float) -> R
     return Reference(Command(kind, amp, center, period=2.0), wn=wn)
 
 
-def build(scenario: Scenario, robot: Robot | None = None) -> Built:
+#: RK4's stability limit on the negative real axis: y' = -lam y is damped by RK4 steps h only
+#: while h lam <= 2.785 (the real root of 1 - x + x^2/2 - x^3/6 + x^4/24 = -1).
+RK4_STABILITY = 2.785
+
+
+def check_plant_step(robot: Robot, viscous: np.ndarray | None, substep: float, ts: float) -> None:
+    """Refuse a viscous friction too stiff for the RK4 step: it would blow the state up at t = 0.
+
+    With tau held over a step, the friction alone makes q'' = -M^-1 B q' + ...; RK4 is stable
+    on it only while h lambda_max(M^-1 B) <= :data:`RK4_STABILITY`. It is checked at the home
+    posture (M varies with q: a margin is the user's to take). The generic Case 2 rule gives a
+    light wrist the friction of a fraction of the largest gravity load (tiago's arm_7_joint:
+    4.1 N m s/rad on 4e-6 kg m^2), which h = 1e-4 s cannot integrate.
+
+    Raises:
+        ConfigurationError: Names the joints, lambda_max and a step that works.
+    """
+    if viscous is None or not np.any(viscous > 0):
+        return
+    M = robot.mass_matrix(robot.q_home)
+    M = np.triu(M) + np.triu(M, 1).T
+    lam_max = float(np.max(np.linalg.eigvals(np.linalg.solve(M, np.diag(viscous))).real))
+    if substep * lam_max <= RK4_STABILITY:
+        return
+    ratio = substep * viscous / np.diag(M)
+    worst = np.argsort(-ratio)
+    names = [robot.joint_names[int(j)] for j in worst if ratio[j] > RK4_STABILITY][:4] or [
+        robot.joint_names[int(worst[0])]
+    ]
+    j = int(worst[0])
+    n = int(np.ceil(ts * lam_max / (0.9 * RK4_STABILITY)))
+    raise ConfigurationError(
+        f"Robot {robot.name}, Case 2: the viscous friction is too stiff for the RK4 step h = {substep:g} s "
+        f"on joint(s) {', '.join(names)}{' and more' if (ratio > RK4_STABILITY).sum() > len(names) else ''} "
+        f"({robot.joint_names[j]}: b = {viscous[j]:.3g} on M_jj = {M[j, j]:.3g}): h * lambda_max(M^-1 B) = "
+        f"{substep * lam_max:.3g} at the home posture, above RK4's stability limit {RK4_STABILITY}; "
+        f"use --substep {ts / n:.3g} (Ts/{n}) or smaller, case 1, or lock those joints"
+    )
+
+
+def build(scenario: Scenario, robot: Robot | None = None, *, check_step: bool = True) -> Built:
     """Load the robot, make the plant, reference and controller of a scenario.
 
     Args:
@@ -257,6 +298,8 @@ def build(scenario: Scenario, robot: Robot | None = None) -> Built:
         robot: The scenario's robot already loaded (as :func:`load_robot` gives it for
             ``scenario.robot``, its locked joints and package folders); a copy is used.
             Sweeps pass it to load a robot once for many scenarios.
+        check_step: Refuse a Case 2 friction too stiff for the scenario's RK4 step
+            (:func:`check_plant_step`); off for callers that choose the step afterwards.
     """
     locked = scenario.locked_joints or default_locked_joints(scenario.robot)
     if robot is not None and _is_scenario_robot(robot, scenario):
@@ -305,6 +348,8 @@ def build(scenario: Scenario, robot: Robot | None = None) -> Built:
     if scenario.disturbance_time is not None and scenario.disturbance_scale > 0:
         amplitude = dist_amp * scenario.disturbance_scale
         disturbance = Disturbance.create(nv, amplitude, 5.0, scenario.disturbance_time)
+    if check_step and scenario.case == 2:
+        check_plant_step(nominal, friction.viscous, scenario.substep, scenario.ts)
     plant = Plant(
         nominal.copy(),
         friction=friction if scenario.case == 2 else None,

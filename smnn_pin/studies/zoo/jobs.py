@@ -33,7 +33,7 @@ from .spec import (
 @lru_cache(maxsize=None)
 def _robot_facts(name: str, locked: tuple[str, ...], case: int) -> tuple[float, tuple[float, ...], int, str]:
     """(plant step, effort limits, nv, payload description) of a robot and case (cached per process)."""
-    built = build(Scenario(robot=name, case=case, locked_joints=locked))
+    built = build(Scenario(robot=name, case=case, locked_joints=locked), check_step=False)  # h chosen here
     friction = built.plant.friction
     h = plant_substep(built.robot, None if friction is None else friction.viscous)
     loads = [ev.payload for ev in built.plant.payload_events if ev.payload is not None]
