@@ -206,10 +206,13 @@ def test_plant_step_rule_bounds_friction_stiffness_and_divides_ts():
 
 
 def test_ur10_case2_needs_the_finer_plant_step():
-    """At h = 1 ms RK4 is unstable on UR10's friction-loaded wrist (h lam = 5.5) whatever the controller."""
+    """At h = 1 ms RK4 is unstable on UR10's friction-loaded wrist (h lam = 5.5): refused before it runs."""
+    from smnn_pin.exceptions import ConfigurationError
+
     sc = Scenario(robot="ur10", controller="ct", case=2, horizon=1.0, substep=1e-3)
-    assert run(sc).diverged
-    built = build(sc)
+    with pytest.raises(ConfigurationError, match=r"too stiff for the RK4 step h = 0.001 s on joint\(s\) wrist_3"):
+        build(sc)
+    built = build(sc, check_step=False)
     h = plant_substep(built.robot, built.plant.friction.viscous)
     assert not run(sc.with_(substep=h)).diverged
 
