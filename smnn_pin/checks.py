@@ -43,3 +43,19 @@ def positive_joint_vector(value: Any, nv: int, name: str) -> np.ndarray:
     if np.any(arr <= 0):
         raise ConfigurationError(f"{name} must be > 0, got {arr.tolist()}")
     return arr
+
+
+def effort_limits(effort: Any, name: str) -> np.ndarray:
+    """A model's effort limits (nv,) as torque limits: each > 0; inf where the URDF gives none.
+
+    A URDF joint without a ``<limit effort>`` (a continuous joint, say) comes out of
+    Pinocchio as inf: that joint is not limited. Zero, negative or NaN entries, or no
+    finite entry at all, are not usable limits.
+
+    Raises:
+        ConfigurationError: Limits that are not usable (naming the robot ``name``).
+    """
+    limit = np.array(effort, dtype=float)
+    if limit.size == 0 or np.any(np.isnan(limit)) or np.any(limit <= 0) or not np.any(np.isfinite(limit)):
+        raise ConfigurationError(f"The URDF of {name} has no usable effort limits: {limit.tolist()}")
+    return limit

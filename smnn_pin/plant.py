@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import kernels
-from .checks import as_joint_vector, positive_joint_vector
+from .checks import as_joint_vector, effort_limits, positive_joint_vector
 from .dynamics import ABA_CONVENTION, MIN_COLUMNS, BatchModel, ModelPools, model_key
 from .exceptions import ConfigurationError, ShapeError
 from .robot import Payload, Robot
@@ -189,12 +189,7 @@ class Plant:
                 raise ConfigurationError(
                     f'torque_limit must be None, "urdf" or numbers, got "{torque_limit}"'
                 )
-            limit = robot.effort_limit
-            if np.any(limit <= 0) or not np.all(np.isfinite(limit)):
-                raise ConfigurationError(
-                    f"The URDF of {robot.name} has no usable effort limits: {limit.tolist()}"
-                )
-            self.torque_limit = limit
+            self.torque_limit = effort_limits(robot.effort_limit, robot.name)  # inf: a joint without one
         else:
             self.torque_limit = positive_joint_vector(torque_limit, self.nv, "torque limit")
         self._next_event = 0

@@ -358,9 +358,41 @@ def build(scenario: Scenario, robot: Robot | None = None, *, check_step: bool = 
         torque_limit=scenario.torque_limit,
         substep=scenario.substep,
     )
-    options = dict(scenario.controller_options)
+    options, source = _with_torque_limit(scenario, dict(scenario.controller_options))
     controller = make_controller(scenario.controller, nominal, **_with_seed(scenario, options))
+    rules["torque_limits"] = torque_limits_record(plant, controller, source)
     return Built(scenario, nominal, plant, reference, controller, rules)
+
+
+def _with_torque_limit(scenario: Scenario, options: dict[str, Any]) -> tuple[dict[str, Any], str]:
+    """The options, with the scenario's torque limit for a controller that takes one; where its limit is from.
+
+    A scenario's ``torque_limit`` is what the plant clips and, unless the controller's
+    options set their own ``torque_limit`` (the two set apart explicitly), what the
+    controller knows. Without either, a controller that takes a limit uses its own
+    default (the practical SMNN: the nominal model's effort limits).
+    """
+    from .controllers import REGISTRY, takes_option
+
+    factory = REGISTRY.get(scenario.controller)
+    if factory is None or not takes_option(factory, "torque_limit"):
+        return options, "none (the controller takes no torque limit)"
+    if "torque_limit" in options:
+        return options, "controller options"
+    if scenario.torque_limit is None:
+        return options, "controller default"
+    options["torque_limit"] = scenario.torque_limit
+    return options, "scenario (the plant's)"
+
+
+def torque_limits_record(plant: Plant, controller: Controller, source: str) -> dict[str, Any]:
+    """Which torque limits each side used [N m] (None: no limit; null entries: a joint without one)."""
+    known = controller.config().get("torque_limit")
+    return {
+        "plant": None if plant.torque_limit is None else plant.torque_limit.tolist(),
+        "controller": known,
+        "controller_source": source,
+    }
 
 
 def _is_scenario_robot(robot: Robot, scenario: Scenario) -> bool:

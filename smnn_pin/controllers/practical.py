@@ -24,7 +24,11 @@ r"""A practical SMNN: the paper's law with the options a real arm needs (each of
     - $\sigma$-leakage, added to either: $\dot \varepsilon = (\text{law}) - \sigma \varepsilon$
       (``sigma`` $\ge 0$, default 0);
     - projection onto $[0, \varepsilon_{max}]$ after each step (``eps_max``, default None = no
-      upper bound; $\varepsilon$ never goes below 0), started at ``eps0``.
+      upper bound; $\varepsilon$ never goes below 0), started at ``eps0``. A per-joint
+      ``eps_max`` (nv,) also caps each joint: joint $j$'s robust term is bounded by
+      $\min(\varepsilon, \varepsilon_{max,j})$, its layer ends at
+      $\min(\varepsilon, \varepsilon_{max,j}) / g$, and $\varepsilon$ is projected onto
+      $[0, \max_j \varepsilon_{max,j}]$.
 
 * **Torque saturation the controller knows about** (``torque_limit``): when any
   joint of $\tau$ would exceed its limit, the whole vector is scaled by one factor
@@ -38,7 +42,8 @@ r"""A practical SMNN: the paper's law with the options a real arm needs (each of
   supervisor between the SMNN and the nominal computed-torque law (Eq. 34, same $\lambda$,
   clipped per joint at the limit). The fallback takes over when the SMNN's sliding
   mode is lost under saturation (its torque scaled and $\max_j \left\lvert S_j \right\rvert$ >
-  ``fallback_s``), or when the demand exceeds the limit (the fallback's own torque does) while
+  ``fallback_s``; with one threshold per joint, (nv,), $\max_j \left\lvert S_j \right\rvert /
+  s_{fb,j} > 1$, and so on), or when the demand exceeds the limit (the fallback's own torque does) while
   $\max_j \left\lvert S_j \right\rvert$ > ``fallback_s`` / 4, once either has held for ``FALLBACK_ENTER`` =
   0.3 s (shorter saturations, such as a triangle's corners, the SMNN rides out as
   before; at 0.1 s the fallback took the corners and cost the triangle runs their
@@ -69,7 +74,7 @@ from typing import Any, Collection
 
 import numpy as np
 
-from ..checks import positive_joint_vector
+from ..checks import effort_limits, positive_joint_vector
 from ..exceptions import ConfigurationError
 from ..references import RefSample
 from ..robot import Robot
@@ -86,7 +91,7 @@ EPS_LAWS = ("paper", "deadzone")
 
 #: Named option sets. ``practical``: boundary layer of width eps / g with g = 200 1/s,
 #: dead-zone eps law projected onto [0, 300] from eps(0) = 100, whole-vector torque
-#: scaling at 250 N m with anti-windup, velocity through a 20 Hz low-pass, and the
+#: scaling at the nominal model's effort limits with anti-windup, velocity through a 20 Hz low-pass, and the
 #: computed-torque fallback under saturation (``fallback_s`` = 1 rad/s).
 PRESETS: dict[str, dict[str, Any]] = {
     "practical": {
@@ -95,12 +100,29 @@ PRESETS: dict[str, dict[str, Any]] = {
         "eps_law": "deadzone",
         "eps_max": 300.0,
         "eps0": 100.0,
-        "torque_limit": 250.0,
+        "torque_limit": "urdf",
         "anti_windup": True,
         "velocity_cutoff": 20.0,
         "fallback_s": 1.0,
     },
 }
+
+
+def _per_joint(value: Any, nv: int, name: str, unit: str) -> float | np.ndarray:
+    """A number > 0, or one per joint ((nv,), each > 0)."""
+    if np.ndim(value) == 0:
+        return _positive(value, name, unit)
+    return positive_joint_vector(value, nv, f"{name} [{unit}]")
+
+
+def _plain(value: float | np.ndarray | None) -> float | list[float] | None:
+    """An option that is None, one number or one per joint, as plain data."""
+    return value if value is None or isinstance(value, float) else np.asarray(value).tolist()
+
+
+def _member_row(value: float | np.ndarray) -> np.ndarray:
+    """A member array of a per-member number (1,) or per-joint numbers (1, nv)."""
+    return np.array([value], dtype=float)
 
 
 def _positive(value: Any, name: str, unit: str) -> float:
@@ -122,13 +144,17 @@ class PracticalSMNN(SMNN):
         gain: $g > 0$ in [1/s] of the adaptive layer (``boundary="adaptive"`` only).
         eps_law: ``"paper"`` (Eq. 22) or ``"deadzone"`` (needs a boundary layer).
         sigma: Leakage $\sigma \ge 0$ in [1/s] ($\dot \varepsilon$ gains $-\sigma \varepsilon$).
-        eps_max: Upper projection bound $\varepsilon_{max}$ > ``eps0``, or None.
-        torque_limit: None, ``"urdf"`` (the nominal model's effort limits) or a
-            scalar / (nv,) limit > 0 in [N m] for whole-vector scaling.
+        eps_max: Upper projection bound $\varepsilon_{max}$ > ``eps0`` [rad/s^2], or one per joint
+            (nv,) (each joint's cap), or None.
+        torque_limit: None, ``"urdf"`` (the nominal model's effort limits; a joint without
+            one is not limited) or a scalar / (nv,) limit > 0 in [N m] for whole-vector scaling.
+            A scenario passes its own ``torque_limit`` (the plant's) unless the controller's
+            options set one (:func:`smnn_pin.scenario.build`).
         anti_windup: Freeze the integral of e and the adaptation laws after a scaled sample.
         velocity_cutoff: Cutoff > 0 [Hz] of a low-pass on the measured velocity, or None.
         fallback_s: $\max_j \left\lvert S_j \right\rvert$ > 0 [rad/s] above which a scaled sample hands
-            over to the computed-torque fallback (needs ``torque_limit``), or None.
+            over to the computed-torque fallback (needs ``torque_limit``), or one per joint (nv,),
+            or None.
         **smnn_options: The options of :class:`~smnn_pin.controllers.smnn.SMNN`
             (``lam``, ``eta``, ``hidden``, ``seed``, ``torque_map``, ``eps0``, ``s_min``).
 
@@ -145,6 +171,7 @@ class PracticalSMNN(SMNN):
         "_gain",
         "_sigma",
         "_eps_max",
+        "_eps_cap",
         "_limit",
         "_aw",
         "_lp_omega",
@@ -172,11 +199,11 @@ class PracticalSMNN(SMNN):
         gain: float | None = None,
         eps_law: str = "paper",
         sigma: float = 0.0,
-        eps_max: float | None = None,
+        eps_max: Any = None,
         torque_limit: Any = None,
         anti_windup: bool = True,
         velocity_cutoff: float | None = None,
-        fallback_s: float | None = None,
+        fallback_s: Any = None,
         **smnn_options: Any,
     ):
         if boundary not in BOUNDARIES:
@@ -212,7 +239,7 @@ class PracticalSMNN(SMNN):
         self.gain = gain
         self.eps_law = eps_law
         self.sigma = float(sigma)
-        self.eps_max = None if eps_max is None else _positive(eps_max, "eps_max", "rad/s^2")
+        self.eps_max = None if eps_max is None else _per_joint(eps_max, robot.nv, "eps_max", "rad/s^2")
         self.anti_windup = anti_windup
         self.velocity_cutoff = (
             None if velocity_cutoff is None else _positive(velocity_cutoff, "velocity_cutoff", "Hz")
@@ -225,26 +252,28 @@ class PracticalSMNN(SMNN):
                     raise ConfigurationError(
                         f'torque_limit must be None, "urdf" or numbers [N m], got "{torque_limit}"'
                     )
-                limit = np.array(robot.effort_limit, dtype=float)
-                if np.any(limit <= 0) or not np.all(np.isfinite(limit)):
-                    raise ConfigurationError(
-                        f"The URDF of {robot.name} has no usable effort limits: {limit.tolist()}"
-                    )
+                limit = effort_limits(robot.effort_limit, robot.name)  # inf: a joint without one
             else:
                 limit = positive_joint_vector(torque_limit, robot.nv, "controller torque limit")
             self._limit = limit[None]
         self._sigma = np.array([self.sigma])  # before SMNN's __init__, whose reset() reads it
         super().__init__(robot, **smnn_options)
-        self.fallback_s = None if fallback_s is None else _positive(fallback_s, "fallback_s", "rad/s")
+        self.fallback_s = (
+            None if fallback_s is None else _per_joint(fallback_s, robot.nv, "fallback_s", "rad/s")
+        )
         if self.fallback_s is not None and self._limit is None:
             raise ConfigurationError("fallback_s needs a torque_limit (the fallback is for saturation)")
-        self._fb_s = np.array([np.nan if self.fallback_s is None else self.fallback_s])  # NaN: off
-        if self.eps_max is not None and self.eps0 >= self.eps_max:
+        # NaN: off; (1,) for one threshold, (1, nv) for one per joint
+        self._fb_s = _member_row(np.nan if self.fallback_s is None else self.fallback_s)
+        top = None if self.eps_max is None else float(np.max(self.eps_max))
+        if top is not None and self.eps0 >= top:
             raise ConfigurationError(f"eps0 = {self.eps0} must be < eps_max = {self.eps_max}")
         # per-member numbers (an absent option is a neutral value: sigma 0, eps_max inf)
         self._phi = np.array([np.nan if phi is None else phi])
         self._gain = np.array([np.nan if gain is None else gain])
-        self._eps_max = np.array([np.inf if self.eps_max is None else self.eps_max])
+        self._eps_max = np.array([np.inf if top is None else top])  # eps's projection bound
+        # joint j's robust term is bounded by min(eps, eps_max_j) (only when eps_max is per joint)
+        self._eps_cap = self.eps_max[None] if isinstance(self.eps_max, np.ndarray) else None
         self._aw = np.array([anti_windup])
 
     def stack_key(self) -> tuple[Any, ...]:
@@ -256,6 +285,8 @@ class PracticalSMNN(SMNN):
             self._limit is None,
             self.velocity_cutoff is None,
             self.fallback_s is None,
+            self._eps_cap is None,
+            self._fb_s.ndim,
         )
 
     def reset(self) -> None:
@@ -272,12 +303,20 @@ class PracticalSMNN(SMNN):
 
     # ------------------------------------------------------------------ law
     def layer_width(self) -> np.ndarray:
-        r"""Boundary-layer width $\phi$ [rad/s] now, (B,) (0 for the sign law)."""
+        r"""Boundary-layer width $\phi$ [rad/s] now, (B,) (0 for the sign law; before any joint's cap)."""
         if self.boundary == "fixed":
             return self._phi
         if self.boundary == "adaptive":
             return self.eps / self._gain
         return np.zeros(self.size)
+
+    def joint_bound(self) -> np.ndarray:
+        r"""Each joint's robust bound now: $\varepsilon$ (B, 1).
+
+        With a per-joint ``eps_max``: $\min(\varepsilon, \varepsilon_{max,j})$ (B, n).
+        """
+        eps = self.eps[:, None]
+        return eps if self._eps_cap is None else np.minimum(eps, self._eps_cap)
 
     def robust_term(self, s_vec: np.ndarray) -> np.ndarray:
         r"""$U_s$ (B, n) of the boundary law (see the module docstring).
@@ -286,10 +325,12 @@ class PracticalSMNN(SMNN):
         $\operatorname{clip}(g S, -\varepsilon, \varepsilon)$.
         """
         if self.boundary == "sign":
-            return super().robust_term(s_vec)
+            if self._eps_cap is None:
+                return super().robust_term(s_vec)
+            return self.joint_bound() * np.sign(s_vec)
+        eps = self.joint_bound()
         if self.boundary == "fixed":
-            return self.eps[:, None] * np.clip(s_vec / self._phi[:, None], -1.0, 1.0)
-        eps = self.eps[:, None]
+            return eps * np.clip(s_vec / self._phi[:, None], -1.0, 1.0)
         return np.minimum(np.maximum(self._gain[:, None] * s_vec, -eps), eps)  # np.clip's values, faster
 
     def eps_rate(self, s_vec: np.ndarray) -> np.ndarray:
@@ -301,7 +342,10 @@ class PracticalSMNN(SMNN):
         if self.eps_law == "paper":
             rate = super().eps_rate(s_vec)
         else:
-            rate = self._eta[:, 4] * np.maximum(np.abs(s_vec) - self.layer_width()[:, None], 0.0).sum(axis=1)
+            width = self.layer_width()[:, None]
+            if self._eps_cap is not None and self.boundary == "adaptive":
+                width = self.joint_bound() / self._gain[:, None]  # each joint's layer ends at its cap
+            rate = self._eta[:, 4] * np.maximum(np.abs(s_vec) - width, 0.0).sum(axis=1)
         if self._leaky:
             rate = np.where(self._sigma > 0, rate - self._sigma * self.eps, rate)
         return rate
@@ -368,8 +412,12 @@ class PracticalSMNN(SMNN):
             # mode (what the general rules below give in this case, in fewer operations)
             self._held = np.full(len(tau), t)
             return tau
-        s_max = np.abs(self._last_s).max(axis=1)
         fb_s = self._fb_s
+        if fb_s.ndim == 2:  # per joint: max_j |S_j| / fallback_s_j against 1
+            s_max = (np.abs(self._last_s) / fb_s).max(axis=1)
+            fb_s = np.ones(len(s_max))
+        else:
+            s_max = np.abs(self._last_s).max(axis=1)
         self._since = np.where(ct_saturated, t, self._since)
         off = ~self._in_fb
         trigger = ((self._scale < 1.0) & (s_max > fb_s)) | (ct_saturated & (s_max > 0.25 * fb_s))
@@ -413,12 +461,12 @@ class PracticalSMNN(SMNN):
             gain=self.gain,
             eps_law=self.eps_law,
             sigma=self.sigma,
-            eps_max=self.eps_max,
+            eps_max=_plain(self.eps_max),
             torque_limit=None if self._limit is None else self._limit[0].tolist(),
             torque_scaling="whole vector" if self._limit is not None else None,
             anti_windup=self.anti_windup,
             velocity_cutoff=self.velocity_cutoff,
-            fallback_s=self.fallback_s,
+            fallback_s=_plain(self.fallback_s),
         )
         return cfg
 
