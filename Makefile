@@ -1,6 +1,7 @@
 # Quick start: `make demo` (the main job) and `make test` (the test suite).
 # Each creates .venv if missing and installs the package into it, every package at the version
 # pinned in requirements.lock (`make lock` refreshes the lock from pyproject.toml's ranges).
+SHELL := /bin/bash
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -10,7 +11,7 @@ LOCK := requirements.lock
 EXTRAS := test dev docs build mujoco tune
 OUT ?= out/paper
 
-.PHONY: demo test lint docs bench clean chromium lock
+.PHONY: demo test test-numerics lint docs bench clean chromium lock
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -49,6 +50,29 @@ docs: $(STAMP)
 
 test: $(STAMP) chromium lint docs
 	$(BIN)/python -m pytest -q -n 2 --dist loadscope --durations=15
+
+# The whole suite under the numeric settings of the other machines we meet, one after the other, each
+# set on its command line only (never in the tests or in .ci/run): OpenBLAS's Haswell kernels with
+# numpy's AVX-512 dispatch off (an AVX2 machine), Sandybridge with AVX2 (X86_V3) off too, the numpy
+# fallback of the compiled kernels, and one BLAS thread. About four suite runs, so not part of
+# `make test`; run it before pushing a change to tests or numerics. The install tests (marker
+# `install`: they build and install wheels) test packaging, not numerics, and run in `make test`.
+NUMERIC_ENVS := "OPENBLAS_CORETYPE=Haswell NPY_DISABLE_CPU_FEATURES=@V4@" \
+	"OPENBLAS_CORETYPE=Sandybridge NPY_DISABLE_CPU_FEATURES=@V3@" \
+	"SMNN_PIN_KERNEL=numpy" "OPENBLAS_NUM_THREADS=1"
+test-numerics: $(STAMP)
+	@dispatch=$$($(BIN)/python -c "from numpy._core._multiarray_umath import __cpu_dispatch__ as d; print(*d)"); \
+	v4=$$(printf '%s\n' $$dispatch | grep -E '^(X86_V4|AVX512)' | paste -sd, -); \
+	v3=$$(printf '%s\n' $$dispatch | grep -E '^(X86_V3|X86_V4|AVX512)' | paste -sd, -); \
+	summary=""; failed=0; \
+	for e in $(NUMERIC_ENVS); do \
+		e=$${e//@V4@/$$v4}; e=$${e//@V3@/$$v3}; echo "== $$e"; \
+		log=$$(mktemp); \
+		env $$e $(BIN)/python -m pytest -q -n 2 --dist loadscope -m "not install" -p no:cacheprovider 2>&1 | tee $$log; \
+		rc=$${PIPESTATUS[0]}; [ $$rc -eq 0 ] || failed=1; \
+		summary+="$$e: $$(grep -E '[0-9]+ (passed|failed)' $$log | tail -1)"$$'\n'; rm -f $$log; \
+	done; \
+	printf '\n== test-numerics\n%s' "$$summary"; exit $$failed
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulate.py

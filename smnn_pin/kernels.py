@@ -18,13 +18,23 @@ place, as its sums run in another order than numpy's BLAS and ``exp`` is libm's)
 environment variable ``SMNN_PIN_KERNEL`` chooses: ``auto`` (default: compiled when
 built, else numpy with a warning), ``compiled`` (an error if it was not built) or
 ``numpy``. Every result file records the one that ran (``config["kernel"]``).
+
+The build writes ``_build_info.json`` beside the extension: the ``pin`` version it was
+compiled against, and whether it was built at all (no compiler: why not). Before the
+extension is imported, that version is compared with the running ``pin``: the
+extension links against ``pin``'s C++ libraries, whose ABI changes between releases,
+so a mismatch (or a missing record) means the numpy path, never a crash or a silent
+mismatch. Under ``auto`` the first use then prints one line naming the reason.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import warnings
+from importlib import metadata
+from pathlib import Path
 from types import ModuleType
 from typing import Iterator
 
@@ -33,15 +43,48 @@ from .exceptions import ConfigurationError
 CHOICES = ("auto", "compiled", "numpy")
 ENV = "SMNN_PIN_KERNEL"
 
+BUILD_INFO = Path(__file__).with_name("_build_info.json")
+
 _forced: str | None = None
 _warned = False
 
 
-def _load() -> tuple[ModuleType | None, str]:
+class KernelFallbackWarning(UserWarning):
+    """The compiled kernels cannot run here; the numpy path does (the message says why)."""
+
+
+def running_pin() -> str:
+    """The version of the ``pin`` distribution that runs (Pinocchio's own if not installed by pip)."""
     try:
+        return metadata.version("pin")
+    except metadata.PackageNotFoundError:
+        import pinocchio
+
+        return str(pinocchio.__version__)
+
+
+def _load() -> tuple[ModuleType | None, str]:
+    """The extension if it was built for the running pin, else None and why (one clause)."""
+    try:
+        info = json.loads(BUILD_INFO.read_text())
+    except FileNotFoundError:
+        return None, f"have no build record ({BUILD_INFO.name}): reinstall smnn_pin to build them"
+    except (OSError, ValueError) as exc:
+        return None, f"have an unreadable build record ({BUILD_INFO.name}: {exc})"
+    if not info.get("kernels"):
+        return None, f"were not built at install ({info.get('reason') or 'no reason recorded'})"
+    built, running = info.get("pin"), running_pin()
+    if built != running:
+        return None, (
+            f"were built against pin {built} but pin {running} is installed "
+            "(reinstall smnn_pin to rebuild them)"
+        )
+    try:
+        import pinocchio  # noqa: F401 - loads pin's libraries, which the extension finds by soname
+
         from . import _kernels  # type: ignore[attr-defined]
-    except ImportError as exc:  # not built (or built against another pin)
-        return None, str(exc)
+    except ImportError as exc:
+        return None, f"do not load ({exc})"
     return _kernels, ""
 
 
@@ -73,18 +116,26 @@ def compiled() -> ModuleType | None:
     if _MODULE is None:
         if choice == "compiled":
             raise ConfigurationError(
-                f"{ENV}=compiled, but smnn_pin's compiled kernels are not built ({_LOAD_ERROR}); "
-                "reinstall with `make` (pip install --no-build-isolation -e .)"
+                f"{ENV}=compiled, but smnn_pin's compiled kernels {_LOAD_ERROR}"
             )
         if not _warned:
-            warnings.warn(
-                f"smnn_pin's compiled kernels are not built ({_LOAD_ERROR}); using the numpy path "
-                f"(same numbers, 2-4x slower). Set {ENV}=numpy to choose it explicitly.",
-                stacklevel=2,
+            # One line (no source line under it): the numpy path runs, and why.
+            warnings.warn_explicit(
+                f"the numpy path runs (same numbers, 2-4x slower): the compiled kernels "
+                f"{_LOAD_ERROR}. Set {ENV}=numpy to choose it explicitly.",
+                KernelFallbackWarning,
+                filename="smnn_pin.kernels",
+                lineno=0,
+                module="smnn_pin.kernels",
             )
             _warned = True
         return None
     return _MODULE
+
+
+def why_not() -> str:
+    """Why the compiled kernels cannot run here ('' when they can)."""
+    return _LOAD_ERROR
 
 
 def module() -> ModuleType | None:

@@ -29,8 +29,14 @@ from .exceptions import (
     URDFError,
 )
 
-#: Folder of the URDFs shipped with the project.
-ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots"
+#: Folder of the URDFs shipped with the project: ``smnn_pin/robots`` in an installed package (the
+#: wheel maps the repository's top-level ``robots/`` there), else ``robots/`` beside the package
+#: (a source tree, an editable install).
+ROBOTS_DIR = next(
+    (d for d in (Path(__file__).resolve().parent / "robots", Path(__file__).resolve().parent.parent / "robots")
+     if (d / "two_link_wai2003.urdf").is_file()),
+    Path(__file__).resolve().parent / "robots",
+)
 
 #: example-robot-data arms whose loader declares a free flyer but that are
 #: table-mounted arms: we load their URDF with a fixed base.

@@ -194,9 +194,9 @@ def test_kernel_choice_errors_and_warnings(monkeypatch):
     assert kernels.active() == "compiled"
     # as if the extension had not been built
     monkeypatch.setattr(kernels, "_MODULE", None)
-    monkeypatch.setattr(kernels, "_LOAD_ERROR", "No module named 'smnn_pin._kernels'")
+    monkeypatch.setattr(kernels, "_LOAD_ERROR", "were not built at install (no compiler)")
     monkeypatch.setattr(kernels, "_warned", False)
-    with pytest.warns(UserWarning, match="not built"):
+    with pytest.warns(kernels.KernelFallbackWarning, match="numpy path runs .* not built at install"):
         assert kernels.active() == "numpy"
     monkeypatch.setenv(kernels.ENV, "compiled")
     with pytest.raises(ConfigurationError, match="not built"):
@@ -204,3 +204,21 @@ def test_kernel_choice_errors_and_warnings(monkeypatch):
     with pytest.raises(ConfigurationError, match="kernel must be one of"):
         with kernels.use("gpu"):
             pass
+
+
+def test_the_build_record_decides_before_the_extension_loads(monkeypatch, tmp_path):
+    """A record naming another pin, a failed build or no record at all: the numpy path, and why."""
+    record = tmp_path / "_build_info.json"
+    monkeypatch.setattr(kernels, "BUILD_INFO", record)
+    module, why = kernels._load()
+    assert module is None and "no build record (_build_info.json)" in why
+    record.write_text('{"pin": "0.0.1", "kernels": true, "reason": ""}')
+    module, why = kernels._load()
+    assert module is None
+    assert f"built against pin 0.0.1 but pin {kernels.running_pin()} is installed" in why
+    record.write_text('{"pin": "0.0.1", "kernels": false, "reason": "no C++ compiler: g++ not found"}')
+    assert kernels._load() == (None, "were not built at install (no C++ compiler: g++ not found)")
+    record.write_text("{not json")
+    assert "unreadable build record" in kernels._load()[1]
+    record.write_text(f'{{"pin": "{kernels.running_pin()}", "kernels": true, "reason": ""}}')
+    assert kernels._load()[0] is kernels._MODULE is not None  # the same pin: the extension loads

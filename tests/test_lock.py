@@ -46,8 +46,10 @@ def _locked() -> dict[str, list[str]]:
 
 
 def _requirements() -> list[str]:
-    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    reqs = list(project["dependencies"])
+    pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    project = pyproject["project"]
+    # The runtime requirements live in [tool.smnn_pin] (setup.py pins pin to the build's version).
+    reqs = [pyproject["tool"]["smnn_pin"]["pin"], *pyproject["tool"]["smnn_pin"]["dependencies"]]
     for extra in _make_extras():
         reqs += project["optional-dependencies"][extra]
     return reqs
