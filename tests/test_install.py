@@ -93,7 +93,7 @@ def _site_packages(venv: Path) -> Path:
     return venv / rel
 
 
-def test_the_wheel_is_relocatable_small_and_pins_its_pin(wheels):
+def test_the_wheel_is_relocatable_small_and_pins_its_pin(wheels, tmp_path):
     with zipfile.ZipFile(wheels["compiled"]) as whl:
         names = whl.namelist()
         (ext,) = [n for n in names if n.startswith("smnn_pin/_kernels") and n.endswith(".so")]
@@ -108,11 +108,13 @@ def test_the_wheel_is_relocatable_small_and_pins_its_pin(wheels):
 
     assert info == {"pin": metadata.version("pin"), "kernels": True, "reason": ""}
     assert f"Requires-Dist: pin=={info['pin']}" in requires
-    dynamic = subprocess.run(["readelf", "-d", "/dev/stdin"], input=so, capture_output=True, check=True).stdout
-    runpath = [line for line in dynamic.decode().splitlines() if "RUNPATH" in line or "RPATH" in line]
-    assert runpath and all("[$ORIGIN/../cmeel.prefix/lib]" in line for line in runpath), runpath
-    sections = subprocess.run(["readelf", "-S", "-W", "/dev/stdin"], input=so, capture_output=True).stdout
-    assert b".debug_info" not in sections
+    (tmp_path / "ext.so").write_bytes(so)
+    dynamic = subprocess.run(["readelf", "-d", str(tmp_path / "ext.so")], capture_output=True, text=True)
+    runpath = [line for line in dynamic.stdout.splitlines() if "RUNPATH" in line or "RPATH" in line]
+    assert runpath and all("[$ORIGIN/../cmeel.prefix/lib]" in line for line in runpath), dynamic
+    sections = subprocess.run(["readelf", "-S", "-W", str(tmp_path / "ext.so")], capture_output=True, text=True)
+    assert ".symtab" in sections.stdout or ".dynsym" in sections.stdout, sections  # readelf read it
+    assert ".debug_info" not in sections.stdout
 
 
 def test_the_wheel_runs_the_papers_arm_from_outside_the_tree(venv, tmp_path):
