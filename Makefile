@@ -41,7 +41,7 @@ chromium:
 	@command -v chromium >/dev/null || (apt-get update -qq && apt-get install -y -qq chromium)
 
 lint: $(STAMP)
-	$(BIN)/ruff check smnn_pin tests experiments benchmarks
+	$(BIN)/ruff check smnn_pin tests experiments benchmarks setup.py
 	$(BIN)/mypy smnn_pin
 
 # The documentation site (mkdocs.yml, docs/) into site/; warnings are errors.

@@ -72,6 +72,7 @@ class BuildKernels(build_ext):
     """build_ext that finds its include paths late, never fails the install, and says why."""
 
     def run(self) -> None:
+        """Build the kernels if possible, and record what was built against what (or why not)."""
         info: dict[str, object] = {"pin": pin_version(), "kernels": False, "reason": ""}
         try:
             self._configure()
@@ -79,8 +80,10 @@ class BuildKernels(build_ext):
             info["kernels"] = True
         except Exception as exc:  # noqa: BLE001 - any failure leaves the numpy path, with its reason
             info["reason"] = reason = self._why(exc)
-            print(f"smnn_pin: WARNING: compiled kernels not built ({reason}); the numpy path will run",
-                  file=sys.stderr)
+            print(
+                f"smnn_pin: WARNING: compiled kernels not built ({reason}); the numpy path will run",
+                file=sys.stderr,
+            )
         self._write_info(info)
 
     def _why(self, exc: Exception) -> str:
@@ -93,7 +96,9 @@ class BuildKernels(build_ext):
         if "No such file or directory" in text or "not found" in text:
             return f"no C++ compiler ({cxx} not found)"
         code = re.search(r"exit (?:code|status) (-?\d+)", text)
-        return f"the C++ compiler ({cxx}) failed" + (f" with exit code {code.group(1)}" if code else f": {text[:200]}")
+        return f"the C++ compiler ({cxx}) failed" + (
+            f" with exit code {code.group(1)}" if code else f": {text[:200]}"
+        )
 
     def _configure(self) -> None:
         prefix = cmeel_prefix()
@@ -102,8 +107,11 @@ class BuildKernels(build_ext):
         except ImportError as exc:
             raise RuntimeError("numpy (its C headers) is not installed") from exc
         for ext in self.extensions:
-            ext.include_dirs += [str(prefix / "include"), str(prefix / "include" / "eigen3"),
-                                 numpy.get_include()]
+            ext.include_dirs += [
+                str(prefix / "include"),
+                str(prefix / "include" / "eigen3"),
+                numpy.get_include(),
+            ]
             ext.library_dirs += [str(prefix / "lib")]
 
     def _write_info(self, info: dict[str, object]) -> None:
@@ -116,6 +124,7 @@ class BuildKernels(build_ext):
             target.write_text(text)
 
     def get_outputs(self) -> list[str]:
+        """The extension and its build record (so that the wheel lists both)."""
         return [*super().get_outputs(), str(Path(self.build_lib) / "smnn_pin" / INFO)]
 
 
@@ -141,8 +150,14 @@ kernels = Extension(
     # No -march: the module runs on any x86-64 the wheel runs on. No fused multiply-add: every
     # elementwise operation rounds as numpy's does. -g0 and -s: no debug information (110 MB
     # with it, about 1 MB without).
-    extra_compile_args=["-std=c++17", "-O2", "-g0", "-fopenmp", "-ffp-contract=off",
-                        "-Wno-deprecated-declarations"],
+    extra_compile_args=[
+        "-std=c++17",
+        "-O2",
+        "-g0",
+        "-fopenmp",
+        "-ffp-contract=off",
+        "-Wno-deprecated-declarations",
+    ],
     extra_link_args=["-fopenmp", "-s"],
     language="c++",
 )

@@ -32,10 +32,10 @@ from .exceptions import (
 #: Folder of the URDFs shipped with the project: ``smnn_pin/robots`` in an installed package (the
 #: wheel maps the repository's top-level ``robots/`` there), else ``robots/`` beside the package
 #: (a source tree, an editable install).
+_PACKAGE = Path(__file__).resolve().parent
 ROBOTS_DIR = next(
-    (d for d in (Path(__file__).resolve().parent / "robots", Path(__file__).resolve().parent.parent / "robots")
-     if (d / "two_link_wai2003.urdf").is_file()),
-    Path(__file__).resolve().parent / "robots",
+    (d for d in (_PACKAGE / "robots", _PACKAGE.parent / "robots") if (d / "two_link_wai2003.urdf").is_file()),
+    _PACKAGE / "robots",
 )
 
 #: example-robot-data arms whose loader declares a free flyer but that are

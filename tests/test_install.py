@@ -48,8 +48,22 @@ def _build_wheel(src: Path, out: Path, env: dict[str, str]) -> Path:
     # Without build isolation: the build requirements (setuptools, pin[build]'s headers, numpy) are
     # this venv's, from the lock, so the test needs no network and builds against the lock's pin.
     proc = subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "-w", str(out), "."],
-        cwd=src, env=env, capture_output=True, text=True,
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "-q",
+            "--no-deps",
+            "--no-build-isolation",
+            "-w",
+            str(out),
+            ".",
+        ],
+        cwd=src,
+        env=env,
+        capture_output=True,
+        text=True,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     (wheel,) = out.glob("smnn_pin-*.whl")
@@ -74,7 +88,8 @@ def venv(tmp_path_factory, wheels):
     python = path / "bin" / "python"
     proc = subprocess.run(
         [str(python), "-m", "pip", "install", "-q", "-c", str(LOCK), str(wheels["compiled"])],
-        capture_output=True, text=True,
+        capture_output=True,
+        text=True,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     return path
@@ -83,8 +98,12 @@ def venv(tmp_path_factory, wheels):
 def _run(venv: Path, args: list[str], cwd: Path, **env: str) -> subprocess.CompletedProcess[str]:
     clean = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "SMNN_PIN_KERNEL")}
     return subprocess.run(
-        [str(venv / "bin" / "smnn-pin"), *args], cwd=cwd, env={**clean, **env},
-        capture_output=True, text=True, timeout=300,
+        [str(venv / "bin" / "smnn-pin"), *args],
+        cwd=cwd,
+        env={**clean, **env},
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
 
 
@@ -102,7 +121,9 @@ def test_the_wheel_is_relocatable_small_and_pins_its_pin(wheels, tmp_path):
         assert "smnn_pin/robots/two_link_wai2003.json" in names
         info = json.loads(whl.read("smnn_pin/_build_info.json"))
         (meta,) = [n for n in names if n.endswith(".dist-info/METADATA")]
-        requires = [line for line in whl.read(meta).decode().splitlines() if line.startswith("Requires-Dist:")]
+        requires = [
+            line for line in whl.read(meta).decode().splitlines() if line.startswith("Requires-Dist:")
+        ]
         so = whl.read(ext)
     from importlib import metadata
 
@@ -112,7 +133,9 @@ def test_the_wheel_is_relocatable_small_and_pins_its_pin(wheels, tmp_path):
     dynamic = subprocess.run(["readelf", "-d", str(tmp_path / "ext.so")], capture_output=True, text=True)
     runpath = [line for line in dynamic.stdout.splitlines() if "RUNPATH" in line or "RPATH" in line]
     assert runpath and all("[$ORIGIN/../cmeel.prefix/lib]" in line for line in runpath), dynamic
-    sections = subprocess.run(["readelf", "-S", "-W", str(tmp_path / "ext.so")], capture_output=True, text=True)
+    sections = subprocess.run(
+        ["readelf", "-S", "-W", str(tmp_path / "ext.so")], capture_output=True, text=True
+    )
     assert ".symtab" in sections.stdout or ".dynsym" in sections.stdout, sections  # readelf read it
     assert ".debug_info" not in sections.stdout
 
@@ -153,15 +176,35 @@ def test_without_a_compiler_the_install_succeeds_and_runs_numpy(venv, wheels, tm
     python = venv / "bin" / "python"
     try:
         swap = subprocess.run(
-            [str(python), "-m", "pip", "install", "-q", "--force-reinstall", "--no-deps", str(wheels["numpy"])],
-            capture_output=True, text=True,
+            [
+                str(python),
+                "-m",
+                "pip",
+                "install",
+                "-q",
+                "--force-reinstall",
+                "--no-deps",
+                str(wheels["numpy"]),
+            ],
+            capture_output=True,
+            text=True,
         )
         assert swap.returncode == 0, swap.stderr[-3000:]
         proc = _run(venv, ["run", "--horizon", "0.2", "--out", "run"], cwd=tmp_path)
     finally:  # the compiled wheel back, for the other tests of this module
         subprocess.run(
-            [str(python), "-m", "pip", "install", "-q", "--force-reinstall", "--no-deps", str(wheels["compiled"])],
-            check=True, capture_output=True,
+            [
+                str(python),
+                "-m",
+                "pip",
+                "install",
+                "-q",
+                "--force-reinstall",
+                "--no-deps",
+                str(wheels["compiled"]),
+            ],
+            check=True,
+            capture_output=True,
         )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert json.loads((tmp_path / "run" / "metrics.json").read_text())["config"]["kernel"] == "numpy"
