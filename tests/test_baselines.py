@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tolerances import assert_within_rounding
 
 from smnn_pin.controllers import REGISTRY, ComputedTorque, PDGravity, make_controller
 from smnn_pin.exceptions import ConfigurationError, ShapeError
@@ -26,8 +27,11 @@ def test_computed_torque_formula(two_link, rng):
     for _ in range(10):
         q, v, ref = rng.uniform(-2, 2, 2), rng.uniform(-2, 2, 2), random_sample(rng, 2)
         e, de = ref.qm - q, ref.dqm - v
-        expected = two_link.mass_matrix(q) @ (ref.ddqm + 2 * lam * de + lam**2 * e) + two_link.nle(q, v)
-        np.testing.assert_allclose(one(ct, 0.0, q, v, ref), expected, rtol=1e-13)
+        m, a, nle = two_link.mass_matrix(q), ref.ddqm + 2 * lam * de + lam**2 * e, two_link.nle(q, v)
+        # the law is one RNEA at a; this is CRBA, a product and RNEA at 0: two paths, equal to
+        # rounding in recursions over nv joints (n = 10 nv) on terms of size |M| |a| + |nle|
+        scale = np.abs(m).max() * np.abs(a).max() + np.abs(nle).max()
+        assert_within_rounding(one(ct, 0.0, q, v, ref), m @ a + nle, n=10 * 2, scale=scale)
 
 
 @pytest.mark.parametrize("name", ["two_link", "ur5"])
@@ -39,7 +43,12 @@ def test_computed_torque_imposes_the_error_dynamics(name, request, rng):
         q, v, ref = rng.uniform(-2, 2, robot.nv), rng.uniform(-2, 2, robot.nv), random_sample(rng, robot.nv)
         acc = robot.aba(q, v, one(ct, 0.0, q, v, ref))
         e, de, dde = ref.qm - q, ref.dqm - v, ref.ddqm - acc
-        np.testing.assert_allclose(dde + 24.0 * de + 144.0 * e, 0.0, atol=1e-9)
+        # RNEA then ABA: zero to rounding, on accelerations of size |a| + |M^-1 nle|, which ABA's
+        # solve with M amplifies by cond(M)
+        free = np.abs(robot.aba(q, v, np.zeros(robot.nv))).max()
+        scale = np.abs(ref.ddqm + 24.0 * de + 144.0 * e).max() + free
+        cond = np.linalg.cond(robot.mass_matrix(q))
+        assert_within_rounding(dde + 24.0 * de + 144.0 * e, 0.0, n=10 * robot.nv, scale=scale, cond=cond)
 
 
 def test_computed_torque_error_on_the_manifold(rng):
@@ -49,20 +58,22 @@ def test_computed_torque_error_on_the_manifold(rng):
     q = robot.coords_to_config(np.array([np.pi - 0.1, 0.0]))
     ref = RefSample(np.zeros(2), np.array([-np.pi + 0.1, 0.0]), np.zeros(2), np.zeros(2))
     e, de = ct.tracking_error(q[None], np.zeros((1, 2)), RefSample(*(a[None] for a in ref)))
-    np.testing.assert_allclose(e, [[0.2, 0.0]], atol=1e-12)
-    np.testing.assert_array_equal(de, [[0.0, 0.0]])
+    assert_within_rounding(e, [[0.2, 0.0]], n=4, scale=2 * np.pi)  # a difference of angles near pi, wrapped
+    np.testing.assert_array_equal(de, [[0.0, 0.0]])  # 0 - 0: exact on any machine
 
 
 def test_pd_gravity_formula_and_default_gains(two_link, rng):
     pd = PDGravity(two_link)
     diag = np.diag(two_link.mass_matrix(two_link.q_home))
-    np.testing.assert_allclose(pd.kp, 144.0 * diag)
-    np.testing.assert_allclose(pd.kd, 24.0 * diag)
+    # gains: one product of the diagonal of M (same CRBA): a rounding or two
+    assert_within_rounding(pd.kp, 144.0 * diag, n=2, scale=144.0 * diag)
+    assert_within_rounding(pd.kd, 24.0 * diag, n=2, scale=24.0 * diag)
     q, v, ref = rng.uniform(-2, 2, 2), rng.uniform(-2, 2, 2), random_sample(rng, 2)
-    expected = pd.kp * (ref.qm - q) + pd.kd * (ref.dqm - v) + two_link.gravity(q)
-    np.testing.assert_allclose(one(pd, 0.0, q, v, ref), expected, rtol=1e-13)
+    terms = [pd.kp * (ref.qm - q), pd.kd * (ref.dqm - v), two_link.gravity(q)]
+    # gravity by RNEA over 2 joints (n = 10 nv), plus the two gain terms
+    assert_within_rounding(one(pd, 0.0, q, v, ref), sum(terms), n=10 * 2, scale=np.abs(terms).max())
     per_joint = PDGravity(two_link, lam=[10.0, 5.0])
-    np.testing.assert_allclose(per_joint.kp, [100.0, 25.0] * diag)
+    assert_within_rounding(per_joint.kp, [100.0, 25.0] * diag, n=2, scale=100.0 * diag)
     assert pd.config() == {"name": "pd", "kp": pd.kp.tolist(), "kd": pd.kd.tolist()}
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from tolerances import assert_at_least
+from tolerances import assert_at_least, assert_within_rounding, rounding_tolerance
 
 from smnn_pin.controllers import REGISTRY, SlidingMode, SlotineLi, make_controller
 from smnn_pin.controllers.slotine_li import (
@@ -22,6 +22,7 @@ from smnn_pin.scenario import Scenario, run
 def one(ctrl, t, q, v, ref):
     """``compute`` for a controller of one member with (nv,) arrays (adds and drops the member axis)."""
     return ctrl.compute(t, q[None], v[None], RefSample(*(a[None] for a in ref)))[0]
+
 
 def _state(robot, rng):
     q = pin.randomConfiguration(robot.model)
@@ -52,11 +53,17 @@ def test_slotine_li_regressor_is_rnea_with_christoffel_coriolis(name, request, r
         v, vr, ar = rng.uniform(-2, 2, (3, robot.nv))
         rnea = pin.rnea(model, data, q, v, ar)
         got = slotine_li_regressor(model, data, q, v, v, ar) @ a_nom
-        np.testing.assert_allclose(got, rnea, rtol=0, atol=1e-10 * np.abs(rnea).max())
-        coriolis = pin.computeCoriolisMatrix(model, data, q, v).copy()
-        want = pin.crba(model, data, q) @ ar + coriolis @ vr + pin.computeGeneralizedGravity(model, data, q)
+        # regressor times parameters vs Pinocchio's recursions: rounding over nv joints (n = 10 nv)
+        # on terms of the size of |M| |a| + |C| |v| + |G|
+        mass, coriolis = pin.crba(model, data, q), pin.computeCoriolisMatrix(model, data, q, v).copy()
+        grav = pin.computeGeneralizedGravity(model, data, q)
+        scale = np.abs(mass).max() * np.abs(ar).max() + np.abs(coriolis).max() * np.abs(v).max()
+        scale += np.abs(grav).max()
+        assert_within_rounding(got, rnea, n=10 * robot.nv, scale=scale)
+        want = mass @ ar + coriolis @ vr + grav
         got = slotine_li_regressor(model, data, q, v, vr, ar) @ a_nom
-        np.testing.assert_allclose(got, want, rtol=0, atol=1e-10 * np.abs(want).max())
+        scale += np.abs(coriolis).max() * np.abs(vr).max()
+        assert_within_rounding(got, want, n=10 * robot.nv, scale=scale)
 
 
 @pytest.mark.parametrize("name", ["two_link", "ur5"])
@@ -74,8 +81,13 @@ def test_slotine_li_torque_with_nominal_estimates_is_the_nominal_model(name, fri
         s, vr, ar = de + 7.0 * e, ref.dqm + 7.0 * e, ref.ddqm + 7.0 * de
         rnea = pin.rnea(robot.model, data, q, v, np.zeros(robot.nv))
         coriolis = pin.computeCoriolisMatrix(robot.model, data, q, v).copy()
-        want = pin.crba(robot.model, data, q) @ ar + coriolis @ vr + (rnea - coriolis @ v)
-        np.testing.assert_allclose(tau - ctrl.kd * s, want, rtol=0, atol=1e-10 * np.abs(want).max())
+        mass = pin.crba(robot.model, data, q)
+        want = mass @ ar + coriolis @ vr + (rnea - coriolis @ v)
+        # two paths through the dynamics, equal to rounding over nv joints (n = 10 nv) on terms of
+        # the size of |M| |ar| + |C| (|vr| + |v|) + |nle| + |K_D s|
+        scale = np.abs(mass).max() * np.abs(ar).max() + np.abs(rnea).max() + np.abs(ctrl.kd * s).max()
+        scale += np.abs(coriolis).max() * (np.abs(vr).max() + np.abs(v).max())
+        assert_within_rounding(tau - ctrl.kd * s, want, n=10 * robot.nv, scale=scale)
 
 
 def test_slotine_li_adaptation_sign_and_euler_step(two_link, rng):
@@ -91,7 +103,12 @@ def test_slotine_li_adaptation_sign_and_euler_step(two_link, rng):
     y = np.hstack([y, np.diag(v), np.diag(np.sign(v))])
     one(ctrl, 1e-3, q, v, ref)
     step = ctrl.a_hat[0] - ctrl.a_nominal
-    np.testing.assert_allclose(step, 1e-3 * ctrl.gamma_diag * (y.T @ (de + lam * e)), rtol=1e-12, atol=1e-15)
+    want = 1e-3 * ctrl.gamma_diag * (y.T @ (de + lam * e))
+    # the step is recovered as a difference a_hat - a_nom, so its rounding is that of |a_nom| (the
+    # regressor's own, over nv joints, on |step|, is smaller)
+    scale = np.abs(ctrl.a_nominal).max() + np.abs(want).max()
+    assert_within_rounding(step, want, n=10 * 2, scale=scale)
+    assert np.abs(want).max() > 1e6 * rounding_tolerance(n=10 * 2, scale=scale)  # a real step
 
 
 def test_slotine_li_does_not_drift_with_exact_parameters():
@@ -106,7 +123,7 @@ def test_slotine_li_does_not_drift_with_exact_parameters():
     assert np.max(drift) < 1e-2, np.max(drift)
     assert np.max(drift[result.t >= 1.0]) < 5e-3, np.max(drift[result.t >= 1.0])
     assert np.max(drift[result.t >= 5.0]) < 1e-3, np.max(drift[result.t >= 5.0])  # no growth
-    np.testing.assert_allclose(result.logs["mass_hat"][-1], [0.8, 2.3], rtol=5e-3)
+    np.testing.assert_allclose(result.logs["mass_hat"][-1], [0.8, 2.3], rtol=5e-3)  # the drift bound above
     assert np.max(np.abs(result.e)) < 1e-3
 
 
@@ -172,8 +189,9 @@ def test_projection_mass_and_physical(two_link):
 def test_parameter_scales_of_the_paper_arm(two_link):
     """Point masses at 1 m from each joint: L = 1 m, so the scales are m, m, m, m, m x 6 per body."""
     scales = parameter_scales(two_link.model)
-    np.testing.assert_allclose(scales[:10], 0.8, rtol=1e-6)
-    np.testing.assert_allclose(scales[10:], 2.3, rtol=1e-6)
+    # exact in exact arithmetic (zero inertias: tr(I) / 2m = 1 m^2); a few roundings of m
+    assert_within_rounding(scales[:10], 0.8, n=8, scale=0.8)
+    assert_within_rounding(scales[10:], 2.3, n=8, scale=2.3)
 
 
 def test_slotine_li_bad_options(two_link):
@@ -224,27 +242,34 @@ def test_smc_torque_and_surface_by_hand(two_link):
     # sample 0: e = (0.01, 0.05), e' = (-0.3, 0.2), int e = 0
     e0, de0 = np.array([0.01, 0.05]), np.array([-0.3, 0.2])
     s0 = de0 + 24 * e0
-    np.testing.assert_allclose(s0, [-0.06, 1.4])
+    # decimal inputs (0.31 - 0.3 is not 0.01 in binary): roundings of terms up to |24 e| + |e'|
+    assert_within_rounding(s0, [-0.06, 1.4], n=8, scale=1.5)
     mass, nle = _paper_model(q0, v0)
     u0 = ref0.ddqm + 24 * de0 + 144 * e0
     sat0 = np.array([-0.06 / 0.5, 1.0])  # joint 2 outside its layer: the relay's full 8 N m
-    np.testing.assert_allclose(tau0, mass @ u0 + nle + np.array([30.0, 8.0]) * sat0, rtol=1e-12)
+    want0 = mass @ u0 + nle + np.array([30.0, 8.0]) * sat0
+    # Pinocchio's RNEA vs Eq. 29-30 by hand: rounding over 2 joints (n = 10 nv) on terms |M| |u| + |nle|;
+    # sat(S / phi) near its layer amplifies S's rounding by K / phi (cond)
+    scale0 = np.abs(mass).max() * np.abs(u0).max() + np.abs(nle).max() + 30.0
+    assert_within_rounding(tau0, want0, n=10 * 2, scale=scale0, cond=30.0 / 0.5)
     # sample 1: e = (0.01, 0.03), e' = (-0.3, -0.1), int e = 1e-3 * e0
     e1, de1 = np.array([0.01, 0.03]), np.array([-0.3, -0.1])
     s1 = de1 + 24 * e1 + 144 * 1e-3 * e0
-    np.testing.assert_allclose(ctrl._last_s[0], s1, rtol=1e-12)
-    np.testing.assert_allclose(s1, [-0.05856, 0.6272], rtol=1e-12)
+    assert_within_rounding(ctrl._last_s[0], s1, n=8, scale=1.5)  # the same sums from q, v, q_m
+    assert_within_rounding(s1, [-0.05856, 0.6272], n=8, scale=1.5)
     mass, nle = _paper_model(q1, v1)
     u1 = ref1.ddqm + 24 * de1 + 144 * e1
     sat1 = np.array([-0.05856 / 0.5, 1.0])
-    np.testing.assert_allclose(tau1, mass @ u1 + nle + np.array([30.0, 8.0]) * sat1, rtol=1e-12)
+    want1 = mass @ u1 + nle + np.array([30.0, 8.0]) * sat1
+    scale1 = np.abs(mass).max() * np.abs(u1).max() + np.abs(nle).max() + 30.0
+    assert_within_rounding(tau1, want1, n=10 * 2, scale=scale1, cond=30.0 / 0.5)
 
 
 def test_smc_default_gains_and_errors(two_link):
     ctrl = SlidingMode(two_link)
     diag = np.diag(two_link.mass_matrix(two_link.q_home))
-    np.testing.assert_allclose(ctrl.k, 20.0 * diag)
-    np.testing.assert_allclose(ctrl.phi, 0.5)
+    assert_within_rounding(ctrl.k, 20.0 * diag, n=2, scale=20.0 * diag)  # kappa x diag M, one product
+    np.testing.assert_array_equal(ctrl.phi, 0.5)  # the default, stored as given
     assert ctrl.config()["kappa"] == 20.0
     with pytest.raises(ConfigurationError, match="not both"):
         make_controller("smc", two_link, k=10.0, kappa=5.0)

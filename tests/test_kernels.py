@@ -1,15 +1,15 @@
 """The compiled kernels (smnn_pin._kernels) and the numpy path compute the same loop.
 
 Both implementations run in this process and are compared with each other (never
-with stored numbers). Tolerance 1e-12 of the signal's scale: the plant's two paths
-run the same floating-point operations in the same order on the same Pinocchio
-library, so they are expected to agree bit for bit; the margin covers a sin() that
-may round differently in numpy and in libm (the disturbance), on a non-chaotic
-computed-torque loop whose error does not grow. The SMNN's network sums its
-matrix-vector products in index order where numpy's BLAS may not, and its exp()
-is libm's: a few units in the last place per sample, which the adaptive loops
-below do not amplify past 1e-12 over their short horizons (0.2 s, before their
-chaos shows).
+with stored numbers), to a rounding bound (tests/tolerances.py): they are two code
+paths. The plant's run the same operations on the same Pinocchio library (on this
+machine they agree bit for bit), but a sin() may round differently in numpy and in
+libm (the disturbance), the SMNN's network sums its matrix-vector products in index
+order where numpy's BLAS may not, and its exp() is libm's. One pass of Pinocchio's
+recursions rounds like n = 10 nv operations; a loop of N RK4 steps accumulates N of
+them (the loops here are short, 0.2-0.4 s, before the adaptive laws' chaos shows, so
+nothing amplifies them: measured gaps sit 1e-4 below that bound). A wrong term, a
+wrong RK4 stage or a wrong constant in a kernel moves the state by far more.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from tolerances import assert_within_rounding
 
 from smnn_pin import kernels
 from smnn_pin.controllers.rbf import RBFEval, evaluate
@@ -33,9 +34,10 @@ def test_the_compiled_kernels_are_built():
     assert kernels._MODULE is not None, kernels._LOAD_ERROR
 
 
-def _close(a: np.ndarray, b: np.ndarray) -> None:
-    scale = max(float(np.abs(a).max()), 1.0)
-    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * scale)
+def _close(a: np.ndarray, b: np.ndarray, n: float, scale: float | None = None, what: str = "") -> None:
+    """Equal to ``n`` roundings of ``scale`` (default: a's largest entry) with the suite's margin."""
+    scale = float(np.abs(a).max()) if scale is None else scale
+    assert_within_rounding(a, b, n=n, scale=scale, what=what)
 
 
 CASES = {
@@ -62,8 +64,10 @@ def test_compiled_and_numpy_runs_agree(name):
     with kernels.use("numpy"):
         slow = run(sc)
     assert fast.config["kernel"] == "compiled" and slow.config["kernel"] == "numpy"
-    for field in ("q", "v", "tau", "e"):
-        _close(getattr(fast, field), getattr(slow, field))
+    n = round(sc.horizon / sc.substep) * 10 * fast.v.shape[1]  # N RK4 steps of nv-joint recursions
+    q_scale = float(np.abs(fast.q).max())  # e = q_m - q rounds like q
+    for field, scale in (("q", q_scale), ("v", None), ("tau", None), ("e", q_scale)):
+        _close(getattr(fast, field), getattr(slow, field), n=n, scale=scale, what=f"{name} {field}")
     assert np.abs(fast.v).max() > 0.1  # the arm moved
 
 
@@ -96,13 +100,14 @@ def test_compiled_batch_advance_is_the_numpy_advance_per_member(euclidean):
     with kernels.use("numpy"):
         slow = PlantBatch(plants).advance(0.0, q, v, tau, 10, 1e-4)
     for a, b in zip(fast, slow):
-        _close(a, b)
+        _close(a, b, n=10 * 10 * nv)  # 10 RK4 steps of nv-joint recursions
     assert np.abs(fast[1] - v).max() > 1e-4  # it moved
     single = [plants[i].batch_of_one() for i in range(5)]
     with kernels.use("compiled"):
         for i, pb in enumerate(single):
             pb.reset()
             qi, vi = pb.advance(0.0, q[i : i + 1], v[i : i + 1], tau[i : i + 1], 10, 1e-4)
+            # same process, same compiled path, a batch of one vs of five: bit for bit by design
             assert np.array_equal(qi[0], fast[0][i]) and np.array_equal(vi[0], fast[1][i])
 
 
@@ -113,8 +118,8 @@ def test_compiled_mass_matrices_are_pinocchios():
         m = BatchModel(robot.model).mass_matrix(q)
     for qi, mi in zip(q, m):
         want = pin.crba(robot.model, robot.data, qi)
-        _close(mi, want)
-        assert np.array_equal(mi, mi.T)
+        _close(mi, want, n=10 * robot.nv)  # one pass of the recursion
+        assert np.array_equal(mi, mi.T)  # the lower triangle is a copy of the upper: exact
 
 
 def _networks(b: int, n_in: int, n_out: int, k: int, seed: int = 0):
@@ -132,18 +137,20 @@ def test_compiled_network_and_adaptation_are_the_numpy_ones(shape):
     W, V, m, s, e, S, eta = _networks(*shape)
     mod = kernels._MODULE
     fast, slow = evaluate(W, V, m, s, e, mod), evaluate(W, V, m, s, e)
+    _, n_in, n_out, k = shape
+    n = 10 * (n_in + k + n_out)  # dot products over inputs and hidden units, an exp() per unit
     for name, a, b in zip(RBFEval._fields, fast, slow):
         assert a.shape == b.shape, name
-        _close(a, b)
+        _close(a, b, n=n, what=name)
     assert np.abs(slow.q_s).max() > 1e-3  # not a trivially zero network
     dt = 1e-3
     params = [a.copy() for a in (W, V, m, s)]
     mod.rbf_adapt(*params, S, e, slow.q, slow.q_v, slow.q_m, slow.q_s, eta, dt)
     rates = adaptation_rates(S, e, W, slow, eta)
     for before, after, rate in zip((W, V, m, s), params, rates):
-        _close(after, before + dt * rate)
+        _close(after, before + dt * rate, n=n, scale=np.abs(before).max() + dt * np.abs(rate).max())
         assert np.abs(after - before).max() > 1e-6  # it adapted
-    # a member's numbers do not depend on the batch it is in
+    # a member's numbers do not depend on the batch it is in (same process, same compiled path: bits)
     i = len(W) - 1
     one = evaluate(W[i:], V[i:], m[i:], s[i:], e[i:], mod)
     assert all(np.array_equal(a[0], b[i]) for a, b in zip(one, fast))
@@ -181,7 +188,8 @@ def test_the_kernel_rejects_bad_arrays_with_a_clear_error():
     q = np.zeros((1, 4))[:, ::2]
     out_q, out_v, sq = kern.step(q, np.zeros((1, 2), dtype=int), np.ones((1, 2)), 0.0, False)
     assert out_q.shape == (1, 2) and np.all(np.isfinite(out_v)) and np.abs(out_v).max() > 0
-    assert np.isclose(sq, np.vdot(out_q, out_q) + np.vdot(out_v, out_v), rtol=1e-12, atol=0)  # summed in C++
+    # summed in C++ vs numpy's dot: 4 squares
+    assert_within_rounding(sq, np.vdot(out_q, out_q) + np.vdot(out_v, out_v), n=4, scale=sq)
 
 
 def test_kernel_choice_errors_and_warnings(monkeypatch):

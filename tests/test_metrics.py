@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
-import pytest
+from tolerances import assert_within_rounding
 
 import smnn_pin
 from smnn_pin.metrics import chattering, compute_metrics, max_abs_error, phase_boundaries, rms_error, window
@@ -44,11 +44,14 @@ def test_paper_phases(paper_ct_result):
     assert [(p["t0"], p["t1"]) for p in metrics["phases"]] == [(0.0, 2.0), (2.0, 6.0), (6.0, 10.0)]
     t, e = paper_ct_result.t, paper_ct_result.e
     # [0, 2) and [2, 6) are half open, [6, 10] is closed: 2000 + 4000 + 4001 samples.
+    # (1e-9 s: sample times k Ts carry rounding, far below half a sample, Ts / 2 = 0.5 ms)
     masks = [(t < 2.0 - 1e-9), (t >= 2.0 - 1e-9) & (t < 6.0 - 1e-9), (t >= 6.0 - 1e-9)]
     assert [int(m.sum()) for m in masks] == [2000, 4000, 4001]
     for phase, mask in zip(metrics["phases"], masks):
-        np.testing.assert_allclose(phase["rms_error"], np.sqrt(np.mean(e[mask] ** 2, axis=0)), rtol=1e-14)
-        np.testing.assert_allclose(phase["max_abs_error"], np.abs(e[mask]).max(axis=0), rtol=1e-14)
+        rms = np.sqrt(np.mean(e[mask] ** 2, axis=0))
+        # a mean of n squares, summed in whatever order the metrics code chooses
+        assert_within_rounding(phase["rms_error"], rms, n=int(mask.sum()), scale=rms)
+        np.testing.assert_array_equal(phase["max_abs_error"], np.abs(e[mask]).max(axis=0))  # max: exact
 
 
 def test_boundaries_from_events_inside_the_horizon():
@@ -67,17 +70,19 @@ def test_rms_max_and_chattering_by_hand():
     e = np.array([[1.0, 0.0], [-2.0, 1.0], [2.0, 1.0], [0.0, -3.0], [4.0, 0.0]])
     tau = np.array([[0.0, 1.0], [1.0, 1.0], [3.0, 0.0], [0.0, 0.0], [0.0, 2.0]])
     res = synthetic(t, e, tau)
+    # Small integers: sums of squares and maxima are exact, only a division and a sqrt round.
     # [0, 1): samples 0, 1.
-    np.testing.assert_allclose(rms_error(res, 0.0, 1.0), [np.sqrt(5 / 2), np.sqrt(1 / 2)])
-    np.testing.assert_allclose(max_abs_error(res, 0.0, 1.0, closed=False), [2.0, 1.0])
+    assert_within_rounding(rms_error(res, 0.0, 1.0), [np.sqrt(5 / 2), np.sqrt(1 / 2)], n=2, scale=2.0)
+    np.testing.assert_array_equal(max_abs_error(res, 0.0, 1.0, closed=False), [2.0, 1.0])
     # [1, 2]: samples 2, 3, 4.
-    np.testing.assert_allclose(rms_error(res, 1.0, 2.0, closed=True), [np.sqrt(20 / 3), np.sqrt(10 / 3)])
-    np.testing.assert_allclose(max_abs_error(res, 1.0, 2.0), [4.0, 3.0])
-    # Mean |tau_k - tau_k-1| over the 4 differences.
-    np.testing.assert_allclose(chattering(tau), [(1 + 2 + 3 + 0) / 4, (0 + 1 + 0 + 2) / 4])
+    want = [np.sqrt(20 / 3), np.sqrt(10 / 3)]
+    assert_within_rounding(rms_error(res, 1.0, 2.0, closed=True), want, n=2, scale=3.0)
+    np.testing.assert_array_equal(max_abs_error(res, 1.0, 2.0), [4.0, 3.0])
+    # Mean |tau_k - tau_k-1| over the 4 differences: integers over 4, exact.
+    np.testing.assert_array_equal(chattering(tau), [(1 + 2 + 3 + 0) / 4, (0 + 1 + 0 + 2) / 4])
     metrics = compute_metrics(res, boundaries=[0.0, 1.0, 2.0])
     assert metrics["phases"][1]["max_abs_error"] == [4.0, 3.0]
-    np.testing.assert_allclose(metrics["rms_torque"], [np.sqrt(10 / 5), np.sqrt(6 / 5)])
+    assert_within_rounding(metrics["rms_torque"], [np.sqrt(10 / 5), np.sqrt(6 / 5)], n=2, scale=1.5)
     assert metrics["peak_torque"] == [3.0, 2.0]
     assert metrics["chattering"] == [1.5, 0.75]
     assert (metrics["diverged"], metrics["t_end"]) == (False, 2.0)
@@ -102,13 +107,13 @@ def test_save_and_load_round_trip(paper_ct_result, tmp_path):
     metrics = save_result(paper_ct_result, tmp_path / "run")
     assert sorted(p.name for p in (tmp_path / "run").iterdir()) == ["metrics.json", "trajectory.npz"]
     back = load_trajectory(tmp_path / "run")
-    for name in paper_ct_result.arrays:
+    for name in paper_ct_result.arrays:  # written and read back: the same bits
         np.testing.assert_array_equal(getattr(back, name), getattr(paper_ct_result, name))
     assert back.events == paper_ct_result.events
     assert back.config == json.loads(json.dumps(paper_ct_result.config))
     assert (back.diverged, back.divergence) == (False, None)
     assert back.wall_time_s == paper_ct_result.wall_time_s
-    # Metrics of the reloaded result are those written.
+    # Metrics of the reloaded result are those written (same bits, same code; JSON keeps a float's repr).
     on_disk = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert compute_metrics(back)["phases"] == on_disk["phases"] == metrics["phases"]
 
@@ -161,4 +166,4 @@ def test_partial_result_metrics(tmp_path):
     assert metrics["diverged"] is True and metrics["divergence"] == "boom"
     assert metrics["t_end"] == 0.5
     assert [(p["t0"], p["t1"]) for p in metrics["phases"]] == [(0.0, 2.0)]
-    assert metrics["phases"][0]["rms_error"] == [pytest.approx(1.0)]
+    assert metrics["phases"][0]["rms_error"] == [1.0]  # the RMS of ones: exact

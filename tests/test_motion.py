@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from tolerances import assert_at_most, assert_within_rounding, rounding_tolerance
 
 from smnn_pin.cli import main
 from smnn_pin.exceptions import MotionFileError, UnreachableTargetError
@@ -47,19 +48,21 @@ def test_csv_trajectory_on_ur5_is_tracked_to_the_zoh_error(tmp_path):
     for ts in (1e-3, 5e-4):
         result = run(Scenario(robot="ur5", reference=str(path), horizon=2.0, ts=ts, **QUIET))
         errors[ts] = np.abs(result.e).max()
-        # Tracked as given: q_m = q_d; the joints the file omits hold home (UR5 home = 0).
+        # Tracked as given: q_m = q_d (the same samples, copied); the joints the file omits hold
+        # home (UR5 home = 0), exactly.
         np.testing.assert_array_equal(result.qm, result.qd)
         assert np.all(result.qd[:, [1, 3, 4, 5]] == 0.0)
         # After the file's last time (1.5 s) every joint holds its last value, at rest.
         after = result.t > 1.5
         held = result.qd[after][:, [2, 0]]
-        np.testing.assert_allclose(held, np.broadcast_to([elbow[-1], pan[-1]], held.shape), atol=1e-12)
+        # a cubic spline: its fit (a diagonally dominant solve), its evaluation (4 terms) past the end
+        assert_within_rounding(held, np.broadcast_to([elbow[-1], pan[-1]], held.shape), n=8, scale=0.6)
         assert np.all(result.dqm[after] == 0.0)
-        # At the file's times the spline goes through the file's values.
+        # At the file's times the spline goes through the file's values (times matched to 1e-9 s,
+        # far below a sample).
         on_knots = np.isin(np.round(result.t, 9), np.round(t_file, 9))
-        np.testing.assert_allclose(
-            result.qd[on_knots][:, 2], elbow[np.isin(np.round(t_file, 9), np.round(result.t, 9))], atol=1e-12
-        )
+        want = elbow[np.isin(np.round(t_file, 9), np.round(result.t, 9))]
+        assert_within_rounding(result.qd[on_knots][:, 2], want, n=8, scale=0.6)
     # The exact-model CT error is the ZOH error: first order in Ts, and small.
     assert errors[1e-3] < 2e-3
     assert 1.6 < errors[1e-3] / errors[5e-4] < 2.4
@@ -98,10 +101,11 @@ def test_csv_and_npz_on_a_urdf_written_by_the_test(tmp_path, write_urdf):
     np.savez(npz_path, t=t, q=q)
     from_csv = run(Scenario(robot=str(urdf), reference=str(csv_path), horizon=1.5, **QUIET))
     from_npz = run(Scenario(robot=str(urdf), reference=str(npz_path), horizon=1.5, **QUIET))
+    # the CSV's repr() digits read back as the npz's floats, then the same spline code: the same bits
     np.testing.assert_array_equal(from_csv.qd, from_npz.qd)
-    assert np.abs(from_csv.e).max() < 2e-3
+    assert np.abs(from_csv.e).max() < 2e-3  # the ZOH error of CT (as on the UR5 above)
     k = np.searchsorted(from_csv.t, 0.5)
-    np.testing.assert_allclose(from_csv.qd[k], q[5], atol=1e-12)
+    assert_within_rounding(from_csv.qd[k], q[5], n=4, scale=1.0)  # a knot: a cubic's rounding
     assert from_csv.config["reference"]["kind"] == "joint_trajectory"
 
 
@@ -121,13 +125,23 @@ def test_waypoints_reached_within_velocity_acceleration_and_jerk_limits(ur5):
         k = np.argmin(np.abs(traj.qd[:, cols] - w).max(axis=1))
         assert np.abs(traj.qd[k, cols] - w).max() < 1e-4
         assert np.abs(traj.dqm[k]).max() < 0.05
-    np.testing.assert_allclose(traj.qd[-1, cols], POINTS[-1], atol=1e-12)
-    assert np.all(np.abs(traj.dqm) <= ur5.velocity_limit * (1 + 1e-9))
-    assert np.all(np.abs(traj.ddqm) <= acc * (1 + 1e-9))
+    # ruckig's profile is polynomial in time: a sample's rounding is a few terms of the size of
+    # the point, or for q', q'' of the limit plus the next derivative's limit x t (t's own rounding)
+    t_end = 4.0
+    assert_within_rounding(traj.qd[-1, cols], POINTS[-1], n=4, scale=np.abs(POINTS).max())
+    vmax = ur5.velocity_limit
+    assert_at_most(np.abs(traj.dqm), vmax, n=4, scale=vmax.max() + acc * t_end, what="velocity")
+    assert_at_most(np.abs(traj.ddqm), acc, n=4, scale=acc + jerk * t_end, what="acceleration")
     assert np.abs(traj.ddqm).max() > 0.95 * acc  # the limit is active, not just respected
-    assert np.all(np.abs(np.diff(traj.ddqm, axis=0)) / ts <= jerk * (1 + 1e-6))
-    # q' and q'' are those of the positions (the derivative of the samples).
-    np.testing.assert_allclose(np.gradient(traj.qd, ts, axis=0)[1:-1], traj.dqm[1:-1], atol=5e-3)
+    # a difference of two accelerations over one sample
+    jerks = np.abs(np.diff(traj.ddqm, axis=0)) / ts
+    assert_at_most(jerks, jerk, n=8, scale=(acc + jerk * t_end) / ts, what="jerk")
+    # q' is the derivative of the samples: a central difference is off by at most ts^2 / 6 max|q^(3)|
+    # (Taylor; |q^(3)| <= jerk), and rounds like |q| / ts. A one-sample lag (ts x acc = 4e-3) fails.
+    fd = np.gradient(traj.qd, ts, axis=0)[1:-1]
+    truncation = ts**2 / 6 * jerk
+    gap = np.abs(fd - traj.dqm[1:-1]).max()
+    assert gap <= truncation + rounding_tolerance(n=4, scale=np.abs(traj.qd).max() / ts), gap
 
 
 def test_waypoint_arrival_times(ur5):
@@ -135,7 +149,8 @@ def test_waypoint_arrival_times(ur5):
     ref = Waypoints(POINTS, NAMES, t=times).bind(ur5)
     traj = ref.trajectory(4.0, 1e-3, 1e-4)
     for tk, w in zip(times, POINTS):
-        np.testing.assert_allclose(traj.qd[round(tk / 1e-3), :3], w, atol=1e-9)
+        # polynomial in t up to 3.5 s: rounding of the point plus q' x t's rounding
+        assert_within_rounding(traj.qd[round(tk / 1e-3), :3], w, n=4, scale=np.abs(POINTS).max() + 3.5)
     with pytest.raises(MotionFileError, match="cannot be reached in time"):
         Waypoints(POINTS, NAMES, t=[0.0, 0.05, 0.1]).bind(ur5)
 
@@ -193,6 +208,8 @@ def test_cartesian_circle_on_ur5_under_ct(tmp_path, ur5):
     from smnn_pin.metrics import compute_metrics
 
     phase = compute_metrics(result)["phases"][0]
+    # the run's target is the spline through the file's 101 points, the test's the circle itself:
+    # they differ by the spline's interpolation error, not by rounding
     assert phase["ee_rms_error"] == pytest.approx(np.sqrt(np.mean(dist**2)), rel=1e-3, abs=1e-6)
 
 
@@ -269,7 +286,8 @@ def test_a_sweep_axis_over_reference_files(tmp_path):
     # Each row is the run of its file (the same as a single run of it), and the two differ.
     for row, path in zip(rows, (small, big)):
         alone = run(base.with_(reference=str(path)))
-        assert row["rms_tau_j2"] == pytest.approx(np.sqrt(np.mean(alone.tau[:, 2] ** 2)), rel=1e-9)
+        rms = np.sqrt(np.mean(alone.tau[:, 2] ** 2))
+        assert_within_rounding(row["rms_tau_j2"], rms, n=len(alone.tau), scale=rms)  # a mean of n squares
     assert abs(rows[1]["rms_tau_j2"] - rows[0]["rms_tau_j2"]) > 0.01
 
 
@@ -290,8 +308,10 @@ def test_meshcat_draws_the_cartesian_target_and_waypoint_ghosts(tmp_path, monkey
     from smnn_pin.viz import frame_indices
 
     for i, k in enumerate(frame_indices(result.t, 20)):
-        np.testing.assert_allclose(track.values[i], result.logs["ee_target"][k], atol=1e-9)
-    np.testing.assert_allclose(track.values[-1], [2.0, 0.0, 0.0], atol=1e-9)
+        # meshcat takes the position out of a 4 x 4 transform: a few roundings of 2 m at most
+        assert_within_rounding(track.values[i], result.logs["ee_target"][k], n=4, scale=2.0)
+    # the end of the file's path, where the spline holds: its cubic's rounding too
+    assert_within_rounding(track.values[-1], [2.0, 0.0, 0.0], n=8, scale=2.0)
 
     points = np.array([[0.0, 0.0], [0.5, -0.4], [1.0, 0.3]])
     way = run(Scenario(reference=Waypoints(points, ("joint1", "joint2")), horizon=2.0, **QUIET))
@@ -329,6 +349,7 @@ def test_cartesian_orientation_is_followed(tmp_path, ur5):
         pin.framesForwardKinematics(ur5.model, ur5.data, ur5.coords_to_config(th))
         got = ur5.data.oMf[ur5.frame_id("tool0")]
         want = pin.exp3(np.array([0.0, 0.0, 0.3 * tk])) @ start.rotation
+        # 10x the IK's stopping tolerances (IK_TOL_ROT 1e-5 rad, IK_TOL_POS 1e-6 m, motion/cartesian.py)
         assert np.linalg.norm(pin.log3(got.rotation.T @ want)) < 1e-4
         np.testing.assert_allclose(got.translation, start.translation + [0.0, 0.05 * tk, 0.0], atol=1e-5)
 

@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from tolerances import EPS, assert_at_least, assert_within_rounding, rounding_bound, rounding_tolerance
+from tolerances import (
+    EPS,
+    assert_at_least,
+    assert_at_most,
+    assert_within_rounding,
+    rounding_bound,
+    rounding_tolerance,
+)
 
 
 def test_bound_is_size_eps_scale_cond():
@@ -56,3 +63,10 @@ def test_at_least_is_one_sided():
     assert_at_least(5.0, 1e-6, n=12, scale=4.0)  # far above the floor is fine
     with pytest.raises(AssertionError, match=r"below the floor 1e-06"):
         assert_at_least([1e-6, 0.0], 1e-6, n=12, scale=4.0, what="eigenvalues")
+
+
+def test_at_most_is_one_sided():
+    assert_at_most(4.0 * (1 + 4 * EPS), 4.0, n=4, scale=4.0)  # a limit met to rounding
+    assert_at_most(-100.0, 4.0, n=4, scale=4.0)
+    with pytest.raises(AssertionError, match=r"above the ceiling 4.0"):
+        assert_at_most([3.0, 4.0 + 1e-9], 4.0, n=4, scale=4.0, what="acc")

@@ -24,6 +24,10 @@ Usage::
     assert_within_rounding(got, want, n=4, scale=np.abs(j).max())
     np.testing.assert_allclose(got, want, rtol=0, atol=rounding_tolerance(n=4, scale=s))
     assert_at_least(w.min(), delta, n=4, scale=np.abs(j).max())
+    assert_at_most(np.abs(acc).max(), limit, n=4, scale=limit)
+
+For one pass of Pinocchio's recursions (RNEA, CRBA, ABA) over nv joints, take n = 10 nv (a
+few spatial products per joint); a loop of N steps accumulates N of them.
 """
 
 from __future__ import annotations
@@ -132,5 +136,34 @@ def assert_at_least(
         raise AssertionError(
             f"{what + ': ' if what else ''}{float(a[worst])!r}{where} is {short[worst]:.3g} below the floor"
             f" {float(np.broadcast_to(floor, a.shape)[worst])!r}, more than the tolerance;"
+            f" {_explain(n, scale, cond, margin)}"
+        )
+
+
+def assert_at_most(
+    actual,
+    ceiling,
+    *,
+    n: float,
+    scale: float,
+    cond: float = 1.0,
+    margin: float = MIN_MARGIN,
+    what: str = "",
+) -> None:
+    """``actual <= ceiling + margin * rounding_bound(n, scale, cond)`` elementwise (a one-sided bound).
+
+    For a value a computation guarantees to be at most ``ceiling`` in exact arithmetic (a limit
+    a trajectory generator or a clip respects), measured through another rounded computation.
+    """
+    tol = rounding_tolerance(n, scale, cond, margin)
+    a = np.asarray(actual, dtype=float)
+    over = a - np.broadcast_to(np.asarray(ceiling, dtype=float), a.shape)
+    bad = ~(over <= tol)
+    if bad.any():
+        worst = _worst(over, bad)
+        where = f" at index {worst}" if a.ndim else ""
+        raise AssertionError(
+            f"{what + ': ' if what else ''}{float(a[worst])!r}{where} is {over[worst]:.3g} above the ceiling"
+            f" {float(np.broadcast_to(ceiling, a.shape)[worst])!r}, more than the tolerance;"
             f" {_explain(n, scale, cond, margin)}"
         )
