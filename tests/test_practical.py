@@ -97,8 +97,14 @@ def test_stored_torques_are_not_trivially_close():
 def test_practical_class_with_every_option_off_is_the_literal_law(two_link):
     # Same process, so bit for bit: the practical class with every option off is the literal law.
     np.testing.assert_array_equal(_open_loop_taus("smnn:custom", two_link), _open_loop_taus("smnn", two_link))
+    # The plant clips at 250 N m; smnn:custom's limit is set apart (off), as the literal law knows none.
+    off = {"smnn": {}, "smnn:custom": {"torque_limit": None}}
     closed = [
-        run(Scenario(controller=name, case=2, seed=1, horizon=0.5, torque_limit=250.0)).tau
+        run(
+            Scenario(
+                controller=name, case=2, seed=1, horizon=0.5, torque_limit=250.0, controller_options=off[name]
+            )
+        ).tau
         for name in ("smnn", "smnn:custom")
     ]
     np.testing.assert_array_equal(closed[0], closed[1])
@@ -215,7 +221,7 @@ def test_preset_registry_config_and_cli(two_link):
     cfg = ctrl.config()
     assert cfg["name"] == "smnn:practical" and cfg["preset"] == "practical"
     for key, value in PRESETS["practical"].items():
-        expected = [value, value] if key == "torque_limit" else value
+        expected = two_link.effort_limit.tolist() if key == "torque_limit" else value  # "urdf": the URDF's
         assert cfg[key] == expected
     assert make_controller("smnn:practical", two_link, gain=100.0).config()["gain"] == 100.0
     args = build_parser().parse_args(["run", "--preset", "practical", "--case", "2"])
