@@ -87,6 +87,22 @@ class SimulationDiverged(SmnnPinError):
         super().__init__(f"Simulation diverged at t = {time:.4f} s: {reason}")
 
 
+class SampleTimeError(SmnnPinError, ValueError):
+    """A control loop called at a time it cannot take.
+
+    Before the first sample, past the horizon, back in time, or not a finite number.
+
+    Attributes:
+        time: The time of the call [s].
+        reason: Why it cannot be taken.
+    """
+
+    def __init__(self, time: float, reason: str):
+        self.time = time
+        self.reason = reason
+        super().__init__(f"ControlLoop.step at t = {time!r} s: {reason}")
+
+
 class OptionalDependencyError(SmnnPinError):
     """An optional dependency is missing for the feature asked for."""
 

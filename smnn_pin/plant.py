@@ -258,7 +258,7 @@ class Plant:
                     f"ts = {ts} s must be an integer multiple of the plant's substep = {self.substep} s"
                 )
             self._step = (ts, self.batch_of_one().stepper(n_sub, self.substep))
-        q, v, _ = self._step[1](t, self._q[None], self._v[None], tau[None])
+        q, v, _ = self._step[1](float(t), self._q[None], self._v[None], tau[None])
         self._q, self._v = q[0], v[0]
 
     def scheduled_events(self) -> list[tuple[float, str]]:

@@ -32,13 +32,13 @@ import numpy as np
 
 from .controllers import make_controller
 from .controllers.base import Controller
-from .exceptions import ConfigurationError, SimulationDiverged
+from .exceptions import ConfigurationError
 from .plant import Disturbance, Friction, PayloadEvent, Plant
 from .plants.mujoco import mujoco_options
 from .references import Command, Reference
 from .robot import Payload, Robot, load_robot
 from .sensors import make_sensor
-from .simulate import SimulationResult, simulate
+from .simulate import SimulationResult
 
 PAPER_ROBOT = "two_link_wai2003"
 #: The plants a scenario can run on.
@@ -431,47 +431,26 @@ def _with_seed(scenario: Scenario, options: dict[str, Any]) -> dict[str, Any]:
 
 
 def run(scenario: Scenario, *, raise_on_divergence: bool = False, sensor: Any = None) -> SimulationResult:
-    """Build and simulate a scenario.
+    """Build and simulate a scenario: its :class:`~smnn_pin.control_loop.ControlLoop` on its plant.
+
+    The plant is the scenario's (:func:`true_plant`: the Pinocchio plant, or MuJoCo realising it).
 
     Args:
         scenario: The scenario.
-        raise_on_divergence: Re-raise :class:`SimulationDiverged`; by default the
+        raise_on_divergence: Raise :class:`SimulationDiverged`; by default the
             partial result (``diverged = True``) is returned so studies can report it.
         sensor: Optional measurement model; default: the scenario's ``sensor`` spec.
 
     Returns:
         The result, its ``config`` holding the scenario and the scaling rules.
     """
-    from .records import recorded_scenario, robot_record
-    from .versions import versions
+    from .control_loop import ControlLoop
 
-    built = build(scenario)
-    if sensor is None and scenario.sensor is not None:
-        sensor = make_sensor(scenario.sensor, scenario.seed)
-    extra = {
-        "scenario": recorded_scenario(scenario, built.robot),
-        "model": robot_record(built.robot),
-        "versions": versions(),
-        "rules": built.rules,
-        "case": scenario.case,
-        "seed": scenario.seed,
-    }
-    try:
-        result = simulate(
-            true_plant(built),
-            built.controller,
-            built.reference,
-            horizon=scenario.horizon,
-            ts=scenario.ts,
-            substep=scenario.substep,
-            sensor=sensor,
-            extra_config=extra,
-        )
-    except SimulationDiverged as err:
-        if raise_on_divergence or err.result is None:
-            raise
-        result = err.result
-    return end_effector_logs(result, built)
+    loop = ControlLoop(scenario, sensor=sensor)
+    result = loop.run(loop.make_plant())
+    if raise_on_divergence and loop.stopped is not None:
+        raise loop.stopped
+    return result
 
 
 def true_plant(built: Built) -> Any:

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Collection, Protocol, Sequence
+from typing import Any, Callable, Collection, Protocol, Sequence
 
 import numpy as np
 
@@ -25,6 +25,7 @@ from . import kernels
 from .controllers.base import Controller
 from .exceptions import ConfigurationError, ShapeError, SimulationDiverged
 from .plant import Plant, PlantBatch
+from .plants.base import SampledPlant
 from .references import Reference, RefSample, RefTrajectory
 from .versions import versions
 
@@ -117,81 +118,123 @@ def check_times(horizon: float, ts: float, substep: float) -> tuple[int, int]:
     return n, n_sub
 
 
-class Lockstep:
-    """The closed loop of B members sharing robot, horizon, Ts and h (``simulate`` is B = 1).
+class ControlLoopBatch:
+    """The controller side of B members sharing robot, horizon and Ts: one law, whatever the plant.
+
+    Per sample it records the events due (from the members' schedules), checks the state
+    for divergence, records q, v and e, measures through the sensor, runs each stacked
+    controller, clips to the torque limits (the actuators' saturation) and checks the
+    torque. It knows no plant: :class:`Lockstep` drives it with the Pinocchio plants, and
+    :class:`~smnn_pin.control_loop.ControlLoop` (B = 1) with any plant, from any loop.
 
     Args:
-        plants: The members' plants, batched.
         groups: (controller, member ids): each controller object holds the members
             ``ids`` (ascending) of one stack; every member is in one group.
         sensor: Measurement model of all B members, or None (exact).
         refs: (q_d, q_m, q_m', q_m'') sampled, each (N+1, R, nv) for R distinct references.
         ref_idx: Reference of each member (B,).
         t_arr: Sample times (N+1,).
-        n_sub: RK4 substeps per sample; h: their size [s].
-        q0, v0: Initial states (B, nq), (B, nv).
+        nq: Configuration size.
+        euclidean: The robot has no continuous joint (e = q_m - q).
+        torque_limit: Per-member limits (B, nv) in [N m] (inf: none), or None.
+        schedules: Per member, the (time, label) of its plant-side events, in time order;
+            recorded at the first sample at or after their time (for the metrics' phases).
         divergence_limit: As in :func:`simulate`.
         full: Record q, v and the commanded torque too (else e, tau and ``log_names``).
         log_names: Controller logs to record (None: all).
 
-    After :meth:`run`: ``e_log``, ``tau_log`` (N+1, B, nv), with ``full`` also ``q_log``,
+    After a run: ``e_log``, ``tau_log`` (N+1, B, nv), with ``full`` also ``q_log``,
     ``v_log``, ``cmd_log``; ``logs`` (name -> (N+1, B, ...)), ``log_members``
     (name -> members that have it), ``events`` per member, ``last`` (last sample
-    kept), ``k_fail``, ``divergence`` per member, ``wall`` [s].
+    kept), ``k_fail``, ``divergence`` per member, ``wall`` [s] (set by the driver).
     """
 
     def __init__(
         self,
-        plants: PlantBatch,
         groups: Sequence[tuple[Controller, np.ndarray]],
         sensor: Sensor | None,
         refs: tuple[np.ndarray, ...],
         ref_idx: np.ndarray,
         t_arr: np.ndarray,
-        n_sub: int,
-        h: float,
-        q0: np.ndarray,
-        v0: np.ndarray,
         *,
+        nq: int,
+        euclidean: bool,
+        torque_limit: np.ndarray | None = None,
+        schedules: Sequence[Sequence[tuple[float, str]]] | None = None,
         divergence_limit: float = 1e3,
         full: bool = True,
         log_names: Collection[str] | None = None,
     ):
-        self.plants = plants
-        self.groups = [(c, np.asarray(ids)) for c, ids in groups]
+        self.all_groups = [(c, np.asarray(ids)) for c, ids in groups]
+        self.groups = list(self.all_groups)
         self.sensor = sensor
         self.refs = refs
         self.ref_idx = np.asarray(ref_idx)
         self.t_arr = t_arr
         self.n = len(t_arr) - 1
-        self.n_sub, self.h = n_sub, h
-        self.q, self.v = np.array(q0, dtype=float), np.array(v0, dtype=float)
-        self.B, self.nq, self.nv = self.q.shape[0], self.q.shape[1], self.v.shape[1]
+        self.B, self.nq, self.nv = len(self.ref_idx), nq, refs[0].shape[2]
+        self.euclidean = euclidean
         self.limit = float(divergence_limit)
         self.full = full
-        n1 = self.n + 1
-        self.e_log = np.full((n1, self.B, self.nv), np.nan)
-        self.tau_log = np.full((n1, self.B, self.nv), np.nan)
-        if full:
-            self.q_log = np.full((n1, self.B, self.nq), np.nan)
-            self.v_log = np.full((n1, self.B, self.nv), np.nan)
-            self.cmd_log = np.full((n1, self.B, self.nv), np.nan)
+        self.log_names = log_names
+        self.tlim_all = None if torque_limit is None else np.array(torque_limit, dtype=float)
+        self.schedules = [list(s) for s in schedules or [()] * self.B]
+        if len(self.schedules) != self.B:
+            raise ConfigurationError(f"{len(self.schedules)} event schedules for {self.B} members")
+        self.one_trajectory = self.refs[0].shape[1] == 1
+        if self.one_trajectory:
+            # Every member follows one trajectory: its samples, made once ((1, nv) views).
+            self._samples = [RefSample(*rows) for rows in zip(*self.refs)]
+        # With full records of a Euclidean robot, e = q_m - q is taken from q's record after the
+        # run (the same subtraction); with no torque limit the applied torque is the command.
+        self.e_after = full and euclidean and self.one_trajectory
+        self.cmd_after = full and self.tlim_all is None
+        self._allocate()
+
+    def _allocate(self) -> None:
+        n1, b, nv = self.n + 1, self.B, self.nv
+        self.e_log = np.full((n1, b, nv), np.nan)
+        self.tau_log = np.full((n1, b, nv), np.nan)
+        if self.full:
+            self.q_log = np.full((n1, b, self.nq), np.nan)
+            self.v_log = np.full((n1, b, nv), np.nan)
+            self.cmd_log = np.full((n1, b, nv), np.nan)
         shapes: dict[str, tuple[int, ...]] = {}
         self.log_members: dict[str, set[int]] = {}
-        for ctrl, ids in self.groups:
+        for ctrl, ids in self.all_groups:
             for name, shape in ctrl.log_shapes().items():
-                if log_names is None or name in log_names:
+                if self.log_names is None or name in self.log_names:
                     shapes[name] = shape
                     self.log_members.setdefault(name, set()).update(int(i) for i in ids)
-        self.logs = {name: np.full((n1, self.B, *shape), np.nan) for name, shape in shapes.items()}
-        self.events: list[list[tuple[float, str]]] = [[] for _ in range(self.B)]
-        self.active = np.arange(self.B)
-        self.last = np.full(self.B, self.n)
-        self.k_fail = np.full(self.B, self.n)
-        self.divergence: list[str | None] = [None] * self.B
+        self.logs = {name: np.full((n1, b, *shape), np.nan) for name, shape in shapes.items()}
+        self.events: list[list[tuple[float, str]]] = [[] for _ in range(b)]
+        self.last = np.full(b, self.n)
+        self.k_fail = np.full(b, self.n)
+        self.divergence: list[str | None] = [None] * b
         self.wall = 0.0
+        self._used = False
 
     # ------------------------------------------------------------ bookkeeping
+    def reset(self) -> None:
+        """Start a run: every member active, controllers and sensor reset, empty records."""
+        if self._used:  # a second run on the same object
+            if len(self.all_groups) != len(self.groups) or any(
+                g[0] is not h[0] or g[1].size != h[1].size for g, h in zip(self.all_groups, self.groups)
+            ):
+                raise ConfigurationError("A loop whose members diverged cannot be run again; build a new one")
+            self._allocate()
+        self._used = True
+        self.active = np.arange(self.B)
+        self.groups = list(self.all_groups)
+        self.tlim = self.tlim_all
+        self._ev_next = [0] * self.B
+        self._next_event = min((s[0][0] for s in self.schedules if s), default=np.inf)
+        self._layout()
+        for ctrl, _ in self.groups:
+            ctrl.reset()
+        if self.sensor is not None:
+            self.sensor.reset()
+
     def _layout(self) -> None:
         """Where each group's members sit in the active arrays; the reference rows."""
         act = self.active
@@ -200,22 +243,20 @@ class Lockstep:
         ]
         #: Rows of the records the active members write (a slice while nobody has diverged).
         self.rows: slice | np.ndarray = slice(None) if act.size == self.B else act
-        self.one_trajectory = self.refs[0].shape[1] == 1
-        if self.one_trajectory and not hasattr(self, "_samples"):
-            # Every member follows one trajectory: its samples, made once ((1, nv) views).
-            self._samples = [RefSample(*rows) for rows in zip(*self.refs)]
         self.a_ref = self.ref_idx[act]
         self.one_ref = bool(np.all(self.a_ref == self.a_ref[0])) if act.size else True
+        if self.tlim is not None:
+            self.lo, self.hi = -self.tlim, self.tlim
 
     def _drop(self, dead: np.ndarray) -> None:
         """Stop the active members flagged in ``dead`` (a mask over the active arrays)."""
         keep = ~dead
         gone = self.active[dead]
         self.active = self.active[keep]
-        self.q, self.v = self.q[keep], self.v[keep]
-        self.plants.keep(keep)
         if self.sensor is not None:
             self.sensor.keep(keep)
+        if self.tlim is not None:
+            self.tlim = self.tlim[keep]
         groups = []
         for ctrl, ids in self.groups:
             mine = ~np.isin(ids, gone)
@@ -235,10 +276,25 @@ class Lockstep:
             return RefSample(*(arr[k, r : r + 1] for arr in self.refs))
         return RefSample(*(arr[k][self.a_ref] for arr in self.refs))
 
-    def _diverged(self, peak: np.ndarray, what_fmt: str, k_last: int, k: int, prefix: str) -> bool:
+    def _record_events(self, t: float) -> None:
+        """Record the scheduled events due at ``t`` of the active members."""
+        pending = np.inf
+        for b in self.active.tolist():
+            sched, i = self.schedules[b], self._ev_next[b]
+            while i < len(sched) and sched[i][0] <= t + 1e-12:
+                self.events[b].append((t, sched[i][1]))
+                i += 1
+            self._ev_next[b] = i
+        for b, sched in enumerate(self.schedules):
+            if self._ev_next[b] < len(sched):
+                pending = min(pending, sched[self._ev_next[b]][0])
+        self._next_event = pending
+
+    def _fail(self, peak: np.ndarray, what_fmt: str, k_last: int, k: int, prefix: str) -> np.ndarray | None:
+        """Drop the members whose ``peak`` is over the limit; the mask of those dropped, or None."""
         bad = ~(peak < (self.limit if prefix == "state" else self.limit * 1e3))
         if not bad.any():
-            return False
+            return None
         for i in np.flatnonzero(bad):
             p = peak[i]
             what = "is not finite" if not np.isfinite(p) else what_fmt.format(p)
@@ -248,131 +304,242 @@ class Lockstep:
             )
             self.last[b], self.k_fail[b] = k_last, k
         self._drop(bad)
-        return True
+        return bad
 
-    # ----------------------------------------------------------------- loop
-    def run(self) -> Lockstep:
-        """Run the loop to the horizon (or until every member diverged)."""
-        plants, sensor, n, n_sub, h = self.plants, self.sensor, self.n, self.n_sub, self.h
-        self.active = np.arange(self.B)
-        self._layout()
-        plants.reset()
-        for ctrl, _ in self.groups:
-            ctrl.reset()
-        if sensor is not None:
-            sensor.reset()
+    # ------------------------------------------------------------------ sample
+    def sampler(self) -> Callable[[int, float, np.ndarray, np.ndarray, float], np.ndarray | None]:
+        """``sample(k, t, q, v, sq) -> tau``: the controller side of sample k, after :meth:`reset`.
+
+        ``q`` (A, nq), ``v`` (A, nv) are the states of the A active members at t = t_k and
+        ``sq`` their ``|q|^2 + |v|^2`` (a cheap first divergence test). Returns the torque
+        (A', nv) to hold until t_{k+1}, for the members still active (A' < A when some
+        diverged at this sample: compare ``active`` before and after), or None when none is
+        left. Call it inside ``np.errstate(all="ignore")``.
+        """
+        self._used = True
         names = frozenset(self.logs)
-        t_on = np.array([p.disturbance.t_on if p.disturbance is not None else np.inf for p in plants.plants])
-        dist_pending = np.isfinite(t_on)
-        next_dist = float(t_on.min()) if self.B else np.inf
-        next_event = plants.next_event_time()
         state_limit2 = self.limit**2
         torque_limit2 = (self.limit * 1e3) ** 2
-        full, q_log, v_log, cmd_log = self.full, None, None, None
-        if full:
-            q_log, v_log, cmd_log = self.q_log, self.v_log, self.cmd_log
-        e_log, tau_log, logs = self.e_log, self.tau_log, self.logs
+        full, e_log, tau_log, logs = self.full, self.e_log, self.tau_log, self.logs
+        q_log, v_log, cmd_log = (self.q_log, self.v_log, self.cmd_log) if full else (None, None, None)
         samples = self._samples if self.one_trajectory else None
-        # With full records of a Euclidean robot, e = q_m - q is taken from q's record after the
-        # loop (the same subtraction); with no torque limit the applied torque is the command.
-        e_after = full and plants.euclidean and self.one_trajectory
-        cmd_after = full and not plants.any_limit
-        vdot, subtract = np.vdot, np.subtract
-        step = plants.stepper(n_sub, h)
-        # |q|^2 + |v|^2 of all members: a cheap test first, the per-member one only when it fails
-        sq = float(vdot(self.q, self.q) + vdot(self.v, self.v))
-        start = time.perf_counter()
-        with np.errstate(all="ignore"):
-            for k, t in enumerate(self.t_arr.tolist()):
-                if not self.active.size:
-                    break
-                if t >= next_event - 1e-12:
-                    for i, label in plants.apply_events(t):
-                        self.events[self.active[i]].append((t, label))
-                    next_event = plants.next_event_time()
-                if t >= next_dist - 1e-12:
-                    now = dist_pending & (t >= t_on - 1e-12)
-                    for b in np.flatnonzero(now):
-                        if b in self.active:
-                            self.events[b].append((t, "disturbance on"))
-                    dist_pending &= ~now
-                    rest = t_on[dist_pending]
-                    next_dist = float(rest.min()) if rest.size else np.inf
-                q, v = self.q, self.v
-                if not sq < state_limit2:
-                    qmax, vmax = np.abs(q).max(axis=1), np.abs(v).max(axis=1)
-                    peak = np.where(vmax > qmax, vmax, qmax)  # max(|q|.max(), |v|.max()), Python semantics
-                    if self._diverged(peak, "reached {:.3g}", k - 1, k, "state"):
-                        if not self.active.size:
-                            break
-                        plants = self.plants
-                        step = plants.stepper(n_sub, h)
-                        q, v = self.q, self.v
-                act, rows = self.active, self.rows
-                every = act.size == self.B  # nobody has diverged: the records' rows are a slice
-                ref = samples[k] if samples is not None else self._sample(k)
-                if full:
-                    if every:
-                        q_log[k] = q  # type: ignore[index]
-                        v_log[k] = v  # type: ignore[index]
-                    else:
-                        q_log[k, rows] = q  # type: ignore[index]
-                        v_log[k, rows] = v  # type: ignore[index]
-                if not e_after:
-                    if not plants.euclidean:
-                        e_log[k, rows] = self.groups[0][0].tracking_error(q, v, ref)[0]
-                    elif every:
-                        subtract(ref.qm, q, out=e_log[k])
-                    else:
-                        e_log[k, rows] = ref.qm - q
-                qs, vs = (q, v) if sensor is None else sensor.measure(t, q, v)
-                groups = self.groups
-                if len(groups) == 1:
-                    ctrl = groups[0][0]
-                    tau_c = ctrl.compute(t, qs, vs, ref)
+        e_after, cmd_after, euclidean = self.e_after, self.cmd_after, self.euclidean
+        sensor, nv, B = self.sensor, self.nv, self.B
+        vdot, subtract, clip = np.vdot, np.subtract, np.clip
+        limited = self.tlim_all is not None
+
+        def sample(k: int, t: float, q: np.ndarray, v: np.ndarray, sq: float) -> np.ndarray | None:
+            if t >= self._next_event - 1e-12:
+                self._record_events(t)
+            if not sq < state_limit2:
+                qmax, vmax = np.abs(q).max(axis=1), np.abs(v).max(axis=1)
+                peak = np.where(vmax > qmax, vmax, qmax)  # max(|q|.max(), |v|.max()), Python semantics
+                bad = self._fail(peak, "reached {:.3g}", k - 1, k, "state")
+                if bad is not None:
+                    if not self.active.size:
+                        return None
+                    q, v = q[~bad], v[~bad]
+            act, rows = self.active, self.rows
+            every = act.size == B  # nobody has diverged: the records' rows are a slice
+            ref = samples[k] if samples is not None else self._sample(k)
+            if full:
+                if every:
+                    q_log[k] = q  # type: ignore[index]
+                    v_log[k] = v  # type: ignore[index]
+                else:
+                    q_log[k, rows] = q  # type: ignore[index]
+                    v_log[k, rows] = v  # type: ignore[index]
+            if not e_after:
+                if not euclidean:
+                    e_log[k, rows] = self.groups[0][0].tracking_error(q, v, ref)[0]
+                elif every:
+                    subtract(ref.qm, q, out=e_log[k])
+                else:
+                    e_log[k, rows] = ref.qm - q
+            qs, vs = (q, v) if sensor is None else sensor.measure(t, q, v)
+            groups = self.groups
+            if len(groups) == 1:
+                ctrl = groups[0][0]
+                tau_c = ctrl.compute(t, qs, vs, ref)
+                if names:
+                    for name, val in ctrl.log_values(names).items():
+                        if name in names:
+                            logs[name][k, rows] = val
+            else:
+                tau_c = np.empty((act.size, nv))
+                for (ctrl, ids), pos in zip(groups, self.pos):
+                    gref = ref if self.one_ref else RefSample(*(r[pos] for r in ref))
+                    tau_c[pos] = ctrl.compute(t, qs[pos], vs[pos], gref)
                     if names:
                         for name, val in ctrl.log_values(names).items():
                             if name in names:
-                                logs[name][k, rows] = val
-                else:
-                    tau_c = np.empty((act.size, self.nv))
-                    for (ctrl, ids), pos in zip(groups, self.pos):
-                        gref = ref if self.one_ref else RefSample(*(r[pos] for r in ref))
-                        tau_c[pos] = ctrl.compute(t, qs[pos], vs[pos], gref)
-                        if names:
-                            for name, val in ctrl.log_values(names).items():
-                                if name in names:
-                                    logs[name][k, ids] = val
-                tau = plants.limit(tau_c) if plants.any_limit else tau_c
-                if every:
-                    if full and not cmd_after:
-                        cmd_log[k] = tau_c  # type: ignore[index]
-                    tau_log[k] = tau
-                else:
-                    if full and not cmd_after:
-                        cmd_log[k, rows] = tau_c  # type: ignore[index]
-                    tau_log[k, rows] = tau
-                if not vdot(tau, tau) < torque_limit2:
-                    peak = np.abs(tau).max(axis=1)
-                    if self._diverged(peak, "reached {:.3g} N m", k, k, "torque"):
-                        if not self.active.size:
-                            break
-                        tau = tau[np.isin(act, self.active)]
-                        plants = self.plants
-                        step = plants.stepper(n_sub, h)
+                                logs[name][k, ids] = val
+            tau = clip(tau_c, self.lo, self.hi) if limited else tau_c
+            if every:
+                if full and not cmd_after:
+                    cmd_log[k] = tau_c  # type: ignore[index]
+                tau_log[k] = tau
+            else:
+                if full and not cmd_after:
+                    cmd_log[k, rows] = tau_c  # type: ignore[index]
+                tau_log[k, rows] = tau
+            if not vdot(tau, tau) < torque_limit2:
+                peak = np.abs(tau).max(axis=1)
+                bad = self._fail(peak, "reached {:.3g} N m", k, k, "torque")
+                if bad is not None:
+                    if not self.active.size:
+                        return None
+                    tau = tau[~bad]
+            return tau
+
+        return sample
+
+    def finish(self) -> None:
+        """Fill the records taken after the run (e from q's record, the command from tau's)."""
+        with np.errstate(all="ignore"):
+            if self.e_after:
+                # NaN where a member no longer runs (or a sample was not taken)
+                np.subtract(self.refs[1], self.q_log, out=self.e_log)
+            if self.cmd_after:
+                self.cmd_log[...] = self.tau_log
+
+
+class Lockstep:
+    """The closed loop of B Pinocchio plants sharing robot, horizon, Ts and h (``simulate`` is B = 1).
+
+    The controller side is a :class:`ControlLoopBatch`; the plant side the plants'
+    batched stepper (:meth:`~smnn_pin.plant.PlantBatch.stepper`: one call per sample runs
+    every member's RK4 substeps).
+
+    Args:
+        plants: The members' plants, batched.
+        side: The members' controller side.
+        n_sub: RK4 substeps per sample; h: their size [s].
+        q0, v0: Initial states (B, nq), (B, nv).
+    """
+
+    def __init__(
+        self,
+        plants: PlantBatch,
+        side: ControlLoopBatch,
+        n_sub: int,
+        h: float,
+        q0: np.ndarray,
+        v0: np.ndarray,
+    ):
+        if plants.size != side.B:
+            raise ConfigurationError(f"{plants.size} plants for {side.B} controller members")
+        self.plants, self.side = plants, side
+        self.n_sub, self.h = n_sub, h
+        self.q0, self.v0 = np.array(q0, dtype=float), np.array(v0, dtype=float)
+
+    @classmethod
+    def of(
+        cls,
+        plants: PlantBatch,
+        groups: Sequence[tuple[Controller, np.ndarray]],
+        sensor: Sensor | None,
+        refs: tuple[np.ndarray, ...],
+        ref_idx: np.ndarray,
+        t_arr: np.ndarray,
+        n_sub: int,
+        h: float,
+        q0: np.ndarray,
+        v0: np.ndarray,
+        *,
+        divergence_limit: float = 1e3,
+        full: bool = True,
+        log_names: Collection[str] | None = None,
+    ) -> Lockstep:
+        """The loop of ``plants`` and a :class:`ControlLoopBatch` made of the other arguments.
+
+        The torque limits and the event schedules come from the plants.
+        """
+        side = ControlLoopBatch(
+            groups,
+            sensor,
+            refs,
+            ref_idx,
+            t_arr,
+            nq=plants.nq,
+            euclidean=plants.euclidean,
+            torque_limit=plants.tlim if plants.any_limit else None,
+            schedules=[p.scheduled_events() for p in plants.plants],
+            divergence_limit=divergence_limit,
+            full=full,
+            log_names=log_names,
+        )
+        return cls(plants, side, n_sub, h, q0, v0)
+
+    def run(self) -> ControlLoopBatch:
+        """Run the loop to the horizon (or until every member diverged); the side holds the records."""
+        plants, side, n_sub, h = self.plants, self.side, self.n_sub, self.h
+        side.reset()
+        plants.reset()
+        n = side.n
+        q, v = self.q0, self.v0
+        act = side.active
+        next_event = plants.next_event_time()
+        step = plants.stepper(n_sub, h)
+        sample = side.sampler()
+        vdot = np.vdot
+        sq = float(vdot(q, q) + vdot(v, v))
+        start = time.perf_counter()
+        with np.errstate(all="ignore"):
+            for k, t in enumerate(side.t_arr.tolist()):
+                if t >= next_event - 1e-12:
+                    plants.apply_events(t)
+                    next_event = plants.next_event_time()
+                tau = sample(k, t, q, v, sq)
+                if tau is None:
+                    break
+                if side.active.size != act.size:  # some members diverged at this sample
+                    keep = np.isin(act, side.active)
+                    act = side.active
+                    q, v = q[keep], v[keep]
+                    plants.keep(keep)
+                    step = plants.stepper(n_sub, h)
                 if k < n:
-                    self.q, self.v, sq = step(t, self.q, self.v, tau)
-            if e_after:
-                # NaN where a member no longer runs
-                subtract(self.refs[1], q_log, out=e_log)  # type: ignore[arg-type]
-            if cmd_after:
-                cmd_log[...] = tau_log  # type: ignore[index]
-        self.wall = time.perf_counter() - start
-        return self
+                    q, v, sq = step(t, q, v, tau)
+        side.finish()
+        side.wall = time.perf_counter() - start
+        return side
+
+
+def drive(
+    plant: SampledPlant, side: ControlLoopBatch, ts: float, q0: np.ndarray, v0: np.ndarray
+) -> ControlLoopBatch:
+    """The closed loop of one plant seen only through the plant contract, and a side of one member.
+
+    At each sample: the plant's events due, its state, the side's torque, one sample of the
+    plant under it (:class:`~smnn_pin.plants.SampledPlant`). The loop of any plant that is not
+    the Pinocchio :class:`~smnn_pin.plant.Plant` (which :class:`Lockstep` steps in batches).
+
+    Returns:
+        The side, holding the records.
+    """
+    if side.B != 1:
+        raise ConfigurationError(f"drive runs one member; the controller side holds {side.B}")
+    side.reset()
+    plant.reset(q0, v0)
+    sample, n, vdot = side.sampler(), side.n, np.vdot
+    start = time.perf_counter()
+    with np.errstate(all="ignore"):
+        for k, t in enumerate(side.t_arr.tolist()):
+            plant.apply_events(t)
+            q, v = plant.state()
+            tau = sample(k, t, q[None], v[None], float(vdot(q, q) + vdot(v, v)))
+            if tau is None:
+                break
+            if k < n:
+                plant.step(t, tau[0], ts)
+    side.finish()
+    side.wall = time.perf_counter() - start
+    return side
 
 
 def simulate(
-    plant: Plant,
+    plant: Plant | Any,
     controller: Controller,
     reference: Reference | RefTrajectory,
     *,
@@ -388,7 +555,12 @@ def simulate(
     """Run the sampled-data closed loop of one member (:class:`Lockstep` with B = 1).
 
     Args:
-        plant: The true system (its robot must match the controller's in size).
+        plant: The true system (its robot must match the controller's in size): the
+            Pinocchio :class:`~smnn_pin.plant.Plant`, or another plant behind the contract
+            :class:`~smnn_pin.plants.SampledPlant` that also describes itself as the
+            Pinocchio plant does (``robot``, ``nv``, ``torque_limit``, ``scheduled_events``,
+            ``to_dict``; :class:`~smnn_pin.plants.mujoco.MujocoPlant`), driven by :func:`drive`
+            at its own integration step.
         controller: The controller (one member); it is reset first.
         reference: Reference (sampled here) or an already sampled trajectory.
         horizon: Final time in [s].
@@ -428,9 +600,45 @@ def simulate(
         raise ShapeError("v0", (nv,), v.shape)
 
     plant.reset()
-    config: dict[str, Any] = {
-        "robot": robot.source,
-        "nv": nv,
+    config = run_config(plant, controller, reference, sensor, horizon, ts, substep, divergence_limit)
+    if extra_config:
+        config.update(extra_config)
+
+    refs = tuple(np.asarray(a)[:, None, :] for a in (ref.qd, ref.qm, ref.dqm, ref.ddqm))
+    groups, idx = [(controller, np.array([0]))], np.zeros(1, dtype=int)
+    if isinstance(plant, Plant):
+        loop = Lockstep.of(
+            plant.batch_of_one(), groups, sensor, refs, idx, ref.t, n_sub, substep, q[None], v[None],
+            divergence_limit=divergence_limit,
+        ).run()  # fmt: skip
+    else:
+        limit = plant.torque_limit
+        side = ControlLoopBatch(
+            groups, sensor, refs, idx, ref.t, nq=nq, euclidean=robot.is_euclidean,
+            torque_limit=None if limit is None else np.asarray(limit)[None],
+            schedules=[plant.scheduled_events()], divergence_limit=divergence_limit,
+        )  # fmt: skip
+        loop = drive(plant, side, ts, q, v)
+    result = member_result(loop, 0, ref.t, (ref.qd, ref.qm, ref.dqm, ref.ddqm), config)
+    if result.diverged:
+        raise SimulationDiverged(float(ref.t[loop.k_fail[0]]), result.divergence or "", result)
+    return result
+
+
+def run_config(
+    plant: Plant,
+    controller: Controller,
+    reference: Reference | RefTrajectory,
+    sensor: Sensor | None,
+    horizon: float,
+    ts: float,
+    substep: float,
+    divergence_limit: float,
+) -> dict[str, Any]:
+    """The ``config`` of a run's result (before the scenario's own entries)."""
+    return {
+        "robot": plant.robot.source,
+        "nv": plant.nv,
         "controller": controller.config(),
         "plant": plant.to_dict(),
         "reference": reference.to_dict() if isinstance(reference, Reference) else "sampled",
@@ -443,44 +651,32 @@ def simulate(
         "versions": versions(),
         "kernel": kernels.active(),
     }
-    if extra_config:
-        config.update(extra_config)
-
-    refs = tuple(np.asarray(a)[:, None, :] for a in (ref.qd, ref.qm, ref.dqm, ref.ddqm))
-    loop = Lockstep(
-        plant.batch_of_one(),
-        [(controller, np.array([0]))],
-        sensor,
-        refs,
-        np.zeros(1, dtype=int),
-        ref.t,
-        n_sub,
-        substep,
-        q[None],
-        v[None],
-        divergence_limit=divergence_limit,
-    ).run()
-    result = member_result(loop, 0, ref.t, (ref.qd, ref.qm, ref.dqm, ref.ddqm), config)
-    if result.diverged:
-        raise SimulationDiverged(float(ref.t[loop.k_fail[0]]), result.divergence or "", result)
-    return result
 
 
 def member_result(
-    loop: Lockstep, b: int, t_arr: np.ndarray, ref: tuple[np.ndarray, ...], config: dict[str, Any]
+    loop: ControlLoopBatch,
+    b: int,
+    t_arr: np.ndarray,
+    ref: tuple[np.ndarray, ...],
+    config: dict[str, Any],
+    taken: np.ndarray | None = None,
 ) -> SimulationResult:
     """The :class:`SimulationResult` of member ``b`` of a finished full-record loop.
 
     Args:
-        loop: The loop, run with ``full=True``.
+        loop: The loop's controller side, run with ``full=True``.
         b: The member.
         t_arr: Sample times (N+1,).
         ref: The member's (q_d, q_m, q_m', q_m'') (N+1, nv).
         config: The run's configuration.
+        taken: The samples taken (N+1,) bool, when some were not (a loop driven from
+            outside that missed samples or stopped early); None: all up to the last kept.
     """
     divergence = loop.divergence[b]
     diverged = divergence is not None
-    cut = slice(0, loop.last[b] + 1) if diverged else slice(None)
+    cut: slice | np.ndarray = slice(0, loop.last[b] + 1) if diverged else slice(None)
+    if taken is not None:
+        cut = taken & (np.arange(len(taken)) <= loop.last[b])
     qd, qm, dqm, ddqm = (np.array(a[cut]) for a in ref)
     return SimulationResult(
         t=np.array(t_arr[cut]),

@@ -158,7 +158,7 @@ def _run(builts: Sequence[Built], threads: int, limit: float, record: str) -> li
     sensor = JointSensor.stack(sensors) if any(s is not None for s in sensors) else None
     plants = PlantBatch([b.plant for b in builts], threads, MIN_COLUMNS)
     q0 = np.stack([nominal.coords_to_config(refs[1][0, r]) for r in ref_idx])
-    loop = Lockstep(
+    loop = Lockstep.of(
         plants,
         groups,
         sensor,

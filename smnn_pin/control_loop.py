@@ -1,0 +1,325 @@
+"""The controller side of a run, for any plant: :class:`ControlLoop`.
+
+``ControlLoop(scenario)`` builds from a :class:`~smnn_pin.scenario.Scenario` everything
+a run needs except the plant: the nominal robot, the controller, the motion (every
+reference kind), the sensor model and Ts. Your own loop (a simulator, a robot's
+real-time thread) hands it the measured state and applies the torque it returns::
+
+    loop = ControlLoop(scenario)
+    while not loop.done:
+        tau = loop.step(t, q, v)        # (nq,), (nv,) in, (nv,) out
+        ...                             # apply tau, advance your plant, read t, q, v
+    result = loop.result()              # the same SimulationResult as run()
+
+:func:`~smnn_pin.scenario.run` is this same loop with the Pinocchio plant on the other
+side (:meth:`ControlLoop.run`), so the controller side exists once; the batch path runs
+the same per-sample code (:class:`~smnn_pin.simulate.ControlLoopBatch`) for B members.
+
+Sampling (zero-order hold at Ts, samples t_k = k Ts, k = 0..N, N = horizon / Ts):
+
+* a call at t takes the sample k due at t (the last t_k <= t, a call within 1e-6 Ts of
+  an instant counting as that instant, since a simulator's clock accumulates rounding):
+  the controller runs on the state given, at the sample's time t_k, and its torque is
+  held;
+* a call between two sample instants, or a repeated t, returns the held torque (the
+  state given is not used);
+* a late call (one or more sample instants passed without a call) takes the sample it
+  is due; the samples skipped are counted (:attr:`ControlLoop.missed`) and are absent
+  from the result (its arrays hold the samples taken);
+* a call before the first sample (t < 0), back in time (to an earlier sample than the
+  last one taken), past the horizon (t >= t_N + Ts) or at a non-finite t raises
+  :class:`~smnn_pin.exceptions.SampleTimeError`; nothing is recorded.
+
+The scenario's plant-side events (payload, friction, disturbance) are the plant's
+business (:class:`~smnn_pin.plants.SampledPlant`); the loop records their times, from
+the scenario's schedule, at the first sample at or after each, for the metrics' phases.
+The scenario's torque limit is the loop's: the torque returned is clipped to it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from .controllers.base import Controller
+from .exceptions import SampleTimeError, ShapeError, SimulationDiverged
+from .plant import Plant
+from .plants.base import SampledPlant
+from .records import recorded_scenario, robot_record
+from .robot import Robot
+from .scenario import Built, Scenario, build, end_effector_logs, true_plant
+from .sensors import make_sensor
+from .simulate import (
+    ControlLoopBatch,
+    Lockstep,
+    Sensor,
+    SimulationResult,
+    check_times,
+    drive,
+    member_result,
+    run_config,
+)
+from .versions import versions
+
+__all__ = ["ControlLoop"]
+
+#: A call within this fraction of Ts before a sample instant counts as that instant.
+TIME_SLACK = 1e-6
+
+
+class ControlLoop:
+    """The controller side of one run, driven from any loop (see the module docstring).
+
+    Args:
+        scenario: The run to make: robot, controller, reference, sensor, Ts, horizon;
+            its plant-side events and torque limit as described above.
+        sensor: A measurement model to use instead of the scenario's ``sensor`` spec.
+        divergence_limit: A state entry or torque whose magnitude exceeds this (torque:
+            1000 times this), or any non-finite value, stops the loop.
+
+    Attributes:
+        scenario: The scenario.
+        robot: The nominal robot (the controller's model).
+        controller: The controller (one member).
+        sensor: The measurement model, or None (exact).
+        ts: Controller period Ts [s]; horizon: final time [s]; substep: the scenario's
+            RK4 step h [s] (the Pinocchio plant's).
+        times: Sample instants t_k (N+1,) [s], read-only.
+        q0: The scenario's initial configuration (nq,) (that of q_m(0)); v0: zero (nv,).
+        missed: Samples skipped by late calls.
+        calls: Calls of :meth:`step` so far.
+        config: The result's configuration (as :func:`~smnn_pin.scenario.run` records it);
+            a driver may add entries (its plant's description) before :meth:`result`.
+
+    Raises:
+        ConfigurationError: A bad scenario (as :func:`~smnn_pin.scenario.run`).
+    """
+
+    def __init__(self, scenario: Scenario, *, sensor: Sensor | None = None, divergence_limit: float = 1e3):
+        built = build(scenario)
+        self.scenario = scenario
+        self._built: Built = built
+        self.robot: Robot = built.robot
+        self.controller: Controller = built.controller
+        if sensor is None and scenario.sensor is not None:
+            sensor = make_sensor(scenario.sensor, scenario.seed)
+        self.sensor = sensor
+        self.horizon, self.ts = float(scenario.horizon), float(scenario.ts)
+        self.substep = float(scenario.substep)
+        self.n, self._n_sub = check_times(self.horizon, self.ts, self.substep)
+        traj = built.reference.trajectory(self.horizon, self.ts, self.substep)
+        self._ref = (traj.qd, traj.qm, traj.dqm, traj.ddqm)
+        self.times = np.array(traj.t)
+        self.times.setflags(write=False)
+        self._t_list: list[float] = self.times.tolist()
+        self.q0 = self.robot.coords_to_config(traj.qm[0])
+        self.v0 = np.zeros(self.robot.nv)
+        for arr in (self.q0, self.v0):
+            arr.setflags(write=False)
+        self.divergence_limit = float(divergence_limit)
+        plant = built.plant  # the scenario's plant side, as data: its limits and event schedule
+        self._side = ControlLoopBatch(
+            [(self.controller, np.array([0]))],
+            sensor,
+            tuple(np.asarray(a)[:, None, :] for a in self._ref),
+            np.zeros(1, dtype=int),
+            traj.t,
+            nq=self.robot.nq,
+            euclidean=self.robot.is_euclidean,
+            torque_limit=None if plant.torque_limit is None else plant.torque_limit[None],
+            schedules=[plant.scheduled_events()],
+            divergence_limit=self.divergence_limit,
+        )
+        self.config: dict[str, Any] = run_config(
+            plant, self.controller, built.reference, sensor, self.horizon, self.ts, self.substep,
+            self.divergence_limit,
+        )  # fmt: skip
+        self.config.update(
+            scenario=recorded_scenario(scenario, built.robot),
+            model=robot_record(built.robot),
+            versions=versions(),
+            rules=built.rules,
+            case=scenario.case,
+            seed=scenario.seed,
+        )
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Back to before the first sample: controller and sensor reset, nothing recorded."""
+        self._side.reset()
+        self._restart()
+
+    def _restart(self) -> None:
+        self._sample: Any = None  # the side's sampler, made at the first sample
+        self._k = -1  # last sample taken
+        self._held: np.ndarray | None = None
+        self._taken = np.zeros(self.n + 1, dtype=bool)
+        self._stopped: SimulationDiverged | None = None
+        self._driven_by = "step"
+        self._start = self._last = 0.0
+        self.missed = 0
+        self.calls = 0
+
+    @property
+    def done(self) -> bool:
+        """True once the last sample (t_N = horizon) is taken, or the loop stopped on divergence."""
+        return self._k >= self.n or self._stopped is not None
+
+    @property
+    def sample(self) -> int:
+        """Index k of the last sample taken (-1 before the first)."""
+        return self._k
+
+    @property
+    def stopped(self) -> SimulationDiverged | None:
+        """Why the loop stopped early (the error, with the partial result), or None."""
+        return self._stopped
+
+    def make_plant(self) -> Any:
+        """The scenario's plant, the one :func:`~smnn_pin.scenario.run` drives.
+
+        The Pinocchio :class:`~smnn_pin.plant.Plant` the scenario builds (the same object at
+        each call), or, with ``Scenario(plant="mujoco")``, a new
+        :class:`~smnn_pin.plants.mujoco.MujocoPlant` realising it.
+        """
+        return true_plant(self._built)
+
+    # ------------------------------------------------------------------- step
+    def _due(self, t: float) -> int:
+        if not math.isfinite(t):
+            raise SampleTimeError(t, "the time is not a finite number")
+        k = math.floor(t / self.ts + TIME_SLACK)
+        if k < 0:
+            raise SampleTimeError(
+                t, "before the first sample (t_0 = 0 s); the loop samples at k Ts from t = 0"
+            )
+        if k > self.n:
+            raise SampleTimeError(
+                t, f"past the horizon; the last sample is at t_N = {self._t_list[-1]:g} s, Ts = {self.ts:g} s"
+            )
+        if k < self._k:
+            raise SampleTimeError(
+                t,
+                f"back in time; sample {k} is before the last one taken, at t = {self._t_list[self._k]:g} s",
+            )
+        return k
+
+    def step(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The torque to apply at time ``t`` given the measured state (zero-order hold at Ts).
+
+        Args:
+            t: Time of the call [s] (the plant's clock, from 0).
+            q: Measured configuration (nq,).
+            v: Measured velocity (nv,).
+
+        Returns:
+            The torque (nv,) [N m] (read-only), clipped to the scenario's torque limit:
+            the new sample's torque when a sample is due at ``t``, else the held one.
+
+        Raises:
+            SampleTimeError: ``t`` before the first sample, past the horizon, back in time,
+                or not finite.
+            ShapeError: ``q`` or ``v`` of the wrong shape.
+            SimulationDiverged: The state or the torque ran away at this sample (or did
+                earlier); carries the partial result.
+        """
+        t = float(t)
+        k = self._due(t)
+        self.calls += 1
+        if k == self._k:
+            return self._held  # type: ignore[return-value]
+        if self._stopped is not None:
+            raise self._stopped
+        q = np.array(q, dtype=float)
+        v = np.array(v, dtype=float)
+        if q.shape != (self.robot.nq,):
+            raise ShapeError("q", (self.robot.nq,), q.shape)
+        if v.shape != (self.robot.nv,):
+            raise ShapeError("v", (self.robot.nv,), v.shape)
+        now = time.perf_counter()
+        if self._sample is None:
+            self._sample = self._side.sampler()
+            self._start = now
+        self.missed += k - self._k - 1
+        tk = self._t_list[k]
+        with np.errstate(all="ignore"):
+            tau = self._sample(k, tk, q[None], v[None], float(np.vdot(q, q) + np.vdot(v, v)))
+        self._taken[k] = True
+        self._k = k
+        self._last = time.perf_counter()
+        if tau is None:
+            side = self._side
+            self._stopped = SimulationDiverged(self._t_list[side.k_fail[0]], side.divergence[0] or "")
+            self._stopped.result = self.result()
+            raise self._stopped
+        held = tau[0]
+        held.setflags(write=False)
+        self._held = held
+        return held
+
+    # -------------------------------------------------------------------- run
+    def run(self, plant: SampledPlant) -> SimulationResult:
+        """Drive ``plant`` from the scenario's initial state to the horizon; the result.
+
+        Any :class:`~smnn_pin.plants.SampledPlant` is driven through the contract at each
+        sample (events, state, the controller side's sample, one sample of the plant under
+        its torque: :func:`~smnn_pin.simulate.drive`); a plant with ``to_dict()`` is
+        recorded as ``config["plant"]``. The
+        Pinocchio :class:`~smnn_pin.plant.Plant` is driven through its batch stepper, the
+        call its ``step`` makes (the loop of :func:`~smnn_pin.simulate.simulate`, the same
+        numbers as the contract's loop, without its per-call checks).
+
+        Returns:
+            The result; ``diverged`` is True if the loop stopped early.
+        """
+        if isinstance(plant, Plant):
+            self._restart()
+            _, n_sub = check_times(self.ts, self.ts, plant.substep)
+            plant.reset()
+            self.config["plant"] = plant.to_dict()
+            side = Lockstep(
+                plant.batch_of_one(), self._side, n_sub, plant.substep, self.q0[None], self.v0[None]
+            ).run()  # resets the side
+            return self._finished(side)
+        self._restart()
+        if hasattr(plant, "to_dict"):
+            self.config["plant"] = plant.to_dict()
+        side = drive(plant, self._side, self.ts, self.q0.copy(), self.v0.copy())
+        return self._finished(side)
+
+    def _finished(self, side: ControlLoopBatch) -> SimulationResult:
+        """After a whole run by a driver: what was taken, the held torque, why it stopped; the result."""
+        last = int(side.last[0])
+        self._taken[: last + 1] = True
+        self._k, self._driven_by = self.n, "run"
+        if last >= 0:
+            self._held = side.tau_log[last, 0].copy()
+            self._held.setflags(write=False)
+        result = self.result()
+        if side.divergence[0] is not None:
+            self._stopped = SimulationDiverged(self._t_list[side.k_fail[0]], side.divergence[0], result)
+        return result
+
+    # ----------------------------------------------------------------- result
+    def result(self) -> SimulationResult:
+        """The run so far as :func:`~smnn_pin.scenario.run` gives it: the samples taken.
+
+        Metrics per phase (:func:`~smnn_pin.metrics.compute_metrics`),
+        :func:`~smnn_pin.results.save_result`, the plots and ``smnn-pin view`` take it
+        as they take a result of ``run()``. A loop driven by :meth:`step` records
+        ``config["control_loop"]`` (samples taken, samples missed).
+        """
+        side = self._side
+        side.finish()
+        if self._driven_by == "step":
+            side.wall = self._last - self._start
+        config = dict(self.config)
+        if self._driven_by == "step":
+            config["control_loop"] = {"samples_taken": int(self._taken.sum()), "missed_samples": self.missed}
+        taken = None if self._taken.all() else self._taken
+        result = member_result(side, 0, self.times, self._ref, config, taken)
+        return end_effector_logs(result, self._built)
