@@ -39,6 +39,17 @@ def add_zoo_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-figures", action="store_true", help="no tracking figures")
     p.add_argument("--no-check", action="store_true", help="skip the plant-step check")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--plants",
+        default="pinocchio",
+        help="comma-separated plants: pinocchio, mujoco (MuJoCo implicitfast at 1 ms; default: pinocchio)",
+    )
+    p.add_argument(
+        "--torque-limit",
+        default=None,
+        choices=["urdf"],
+        help="clip every run's torque to the URDF's effort limits (default: no limit)",
+    )
 
 
 def cmd_zoo(args: argparse.Namespace) -> int:
@@ -60,6 +71,8 @@ def cmd_zoo(args: argparse.Namespace) -> int:
         figures=not args.no_figures,
         check=not args.no_check,
         progress=not args.quiet,
+        plants=[x.strip() for x in args.plants.split(",") if x.strip()],
+        torque_limit=args.torque_limit,
     )
     print(format_summary_table(summary["rows"]))
     print(f"wrote {Path(args.out) / 'zoo.md'} and {Path(args.out) / 'zoo.json'}")

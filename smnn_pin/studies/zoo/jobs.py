@@ -6,7 +6,7 @@ module's path (``smnn_pin.studies.zoo.jobs``); each process caches its robots.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Iterable
@@ -56,6 +56,9 @@ class ZooJob:
         exact_model: No payload, no disturbance (the step check's exact-model runs).
         save: Write ``metrics.json`` and ``trajectory.npz``.
         figure: Write the robot's tracking figure.
+        plant: ``pinocchio`` or ``mujoco`` (MuJoCo's defaults, implicitfast at h = Ts = 1 ms,
+            with the URDF's joint damping and friction; see :mod:`smnn_pin.plants.mujoco`).
+        torque_limit: The scenario's torque limit (None, or ``"urdf"``: the URDF's effort limits).
     """
 
     robot: ZooRobot
@@ -68,16 +71,20 @@ class ZooJob:
     exact_model: bool = False
     save: bool = True
     figure: bool = False
+    plant: str = "pinocchio"
+    torque_limit: str | None = None
 
     @property
     def label(self) -> str:
         """Short description, for the progress bar."""
-        return f"{self.robot.name} case {self.case} {self.controller.key}"
+        on = "" if self.plant == "pinocchio" else f" on {self.plant}"
+        return f"{self.robot.name} case {self.case} {self.controller.key}{on}"
 
     @property
     def folder(self) -> str:
         """Run folder relative to the output folder."""
-        return f"runs/{self.robot.name}/case{self.case}/{self.controller.key}"
+        on = "" if self.plant == "pinocchio" else f"@{self.plant}"
+        return f"runs/{self.robot.name}/case{self.case}/{self.controller.key}{on}"
 
 
 def job_scenario(job: ZooJob, substep: float) -> Scenario:
@@ -99,6 +106,8 @@ def job_scenario(job: ZooJob, substep: float) -> Scenario:
         payload_time=None if job.exact_model else 2.0,
         disturbance_time=None if job.exact_model else 6.0,
         locked_joints=job.robot.locked_joints,
+        plant=job.plant,
+        torque_limit=job.torque_limit,
     )
 
 
@@ -121,6 +130,8 @@ def run_job(job: ZooJob, out: str | None) -> dict[str, Any]:
     locked = job.robot.locked_joints
     h, effort, nv, payload = _robot_facts(job.robot.name, locked, job.case)
     substep = job.substep if job.substep is not None else h
+    if job.plant == "mujoco" and job.substep is None:
+        substep = ZOO_TS  # MuJoCo's own step at 1 ms (its implicit damping takes the stiff wrists)
     scenario = job_scenario(job, substep)
     result = run(scenario)
     row: dict[str, Any] = {
@@ -135,6 +146,8 @@ def run_job(job: ZooJob, out: str | None) -> dict[str, Any]:
         "substep": substep,
         "seed": job.seed,
         "payload": "none" if job.exact_model else payload,
+        "plant": job.plant,
+        "torque_limit": job.torque_limit,
     }
     if out is not None and job.save:
         folder = Path(out) / job.folder
@@ -167,17 +180,21 @@ def zoo_jobs(
     seed: int = 0,
     figures: bool = True,
     figure_controller: str = "smnn-rule",
+    plants: Iterable[str] = ("pinocchio",),
+    torque_limit: str | None = None,
 ) -> list[ZooJob]:
-    """Every (robot, case, controller) run; figures for ``figure_controller`` in the first case."""
-    robots, controllers, cases = list(robots), list(controllers), list(cases)
+    """Every (robot, case, controller, plant) run; figures for ``figure_controller`` in the first case."""
+    robots, controllers, cases, plants = list(robots), list(controllers), list(cases), list(plants)
     keys = [c.key for c in controllers]
     fig_key = figure_controller if figure_controller in keys else keys[-1]
     jobs = []
     for robot in robots:
         for case in cases:
             for ctrl in controllers:
-                fig = figures and ctrl.key == fig_key and case == cases[0]
-                jobs.append(ZooJob(robot, ctrl, case, horizon, seed, figure=fig))
+                for plant in plants:
+                    fig = figures and ctrl.key == fig_key and case == cases[0] and plant == plants[0]
+                    job = ZooJob(robot, ctrl, case, horizon, seed, figure=fig, plant=plant)
+                    jobs.append(replace(job, torque_limit=torque_limit))
     return jobs
 
 

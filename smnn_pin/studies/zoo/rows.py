@@ -53,9 +53,9 @@ def table_row(metrics: dict[str, Any], effort_limit: Sequence[float]) -> dict[st
 
 def compare_to_ct(rows: list[dict[str, Any]]) -> None:
     """Add ``vs_ct`` (ct_rms / rms per phase after the payload) and ``status`` to each zoo row, in place."""
-    ct = {(r["robot"], r["case"]): r for r in rows if r["controller"] == "ct"}
-    for row in rows:
-        ref = ct.get((row["robot"], row["case"]))
+    ct = {(r["robot"], r["case"], r.get("plant")): r for r in rows if r["controller"] == "ct"}
+    for row in rows:  # each plant's runs against CT on that plant
+        ref = ct.get((row["robot"], row["case"], row.get("plant")))
         after = [i for i, (t0, _) in enumerate(row["phases"]) if t0 >= 2.0 - 1e-9]
         ratios: list[float | None] = []
         for i in after:

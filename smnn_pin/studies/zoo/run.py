@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import FIRST_COMPLETED, Future, wait
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
@@ -72,6 +72,8 @@ def run_zoo(
     figures: bool = True,
     check: bool = True,
     progress: bool = True,
+    plants: Iterable[str] = ("pinocchio",),
+    torque_limit: str | None = None,
 ) -> dict[str, Any]:
     """Run the zoo and write ``out/zoo.md``, ``out/zoo.json``, the runs and the figures.
 
@@ -86,6 +88,8 @@ def run_zoo(
         figures: Draw one tracking figure per robot.
         check: Also run the plant-step check (:func:`check_jobs`).
         progress: Show a tqdm progress bar.
+        plants: ``pinocchio`` and/or ``mujoco`` (the MuJoCo runs go one by one, as every zoo run).
+        torque_limit: Every run's torque limit: None or ``"urdf"`` (the URDF's effort limits).
 
     Returns:
         What ``zoo.json`` holds: ``rows``, ``check``, ``robots``, ``settings``.
@@ -94,14 +98,16 @@ def run_zoo(
         RobotNotFoundError: An unknown robot name.
         ConfigurationError: A case other than 1 or 2.
     """
-    robots, controllers, cases = list(robots), list(controllers), list(cases)
+    robots, controllers, cases, plants = list(robots), list(controllers), list(cases), list(plants)
     bad = [c for c in cases if c not in (1, 2)]
     if bad or not cases:
         raise ConfigurationError(f"cases must be 1 (no friction) and/or 2 (friction), got {cases}")
+    _check_plants(plants)
     robot_summaries = [_robot_summary(r) for r in robots]  # loads each robot here: bad names fail early
     out = Path(out)
     check_writable(out)
-    jobs = zoo_jobs(robots, controllers, cases, horizon, seed, figures)
+    jobs = zoo_jobs(robots, controllers, cases, horizon, seed, figures, plants=plants)
+    jobs = [replace(job, torque_limit=torque_limit) for job in jobs]
     if check:
         jobs += check_jobs(robots, horizon)
     # Long runs first (more joints, finer steps), for a balanced pool.
@@ -117,6 +123,7 @@ def run_zoo(
             stop = as_interrupted(err)
             rows = [r for r in _job_order(done, order) if r is not None]
             summary = _summary(rows, cases, horizon, seed, workers, start, controllers, robot_summaries)
+            summary["settings"].update(_plant_settings(plants, torque_limit))
             summary["interrupted"] = {"signal": stop.signum, "finished": len(rows), "runs": len(jobs)}
             _write(out, summary)
             name = "SIGINT" if stop.signum == 2 else "SIGTERM"
@@ -127,8 +134,33 @@ def run_zoo(
         raise stop from None
     rows = [r for r in _job_order(done, order) if r is not None]
     summary = _summary(rows, cases, horizon, seed, workers, start, controllers, robot_summaries)
+    summary["settings"].update(_plant_settings(plants, torque_limit))
     _write(out, summary)
     return summary
+
+
+def _check_plants(plants: list[str]) -> None:
+    """Raise unless the plants are known (and mujoco importable when asked for)."""
+    from ...scenario import PLANTS
+
+    bad = [p for p in plants if p not in PLANTS]
+    if bad or not plants:
+        raise ConfigurationError(f"plants must be among {', '.join(PLANTS)}, got {plants}")
+    if "mujoco" in plants:
+        from ...plants.mujoco import import_mujoco
+
+        import_mujoco()
+
+
+def _plant_settings(plants: list[str], torque_limit: str | None) -> dict[str, Any]:
+    """The plants' part of the settings (MuJoCo's version and options when it runs)."""
+    out: dict[str, Any] = {"plants": plants, "torque_limit": torque_limit}
+    if "mujoco" in plants:
+        from ...plants.mujoco import DEFAULT_OPTIONS, import_mujoco
+
+        version = import_mujoco().__version__
+        out["mujoco"] = {"version": version, "options": DEFAULT_OPTIONS, "timestep": ZOO_TS}
+    return out
 
 
 def _job_order(done: list[dict[str, Any] | None], order: list[int]) -> list[dict[str, Any] | None]:

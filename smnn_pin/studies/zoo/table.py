@@ -41,6 +41,12 @@ def _ratios(values: Sequence[float | None], chaotic: bool = False) -> str:
     )
 
 
+def _robot_label(row: dict[str, Any]) -> str:
+    """The robot cell: its name, and the plant when it is not Pinocchio's."""
+    plant = row.get("plant", "pinocchio")
+    return row["robot"] if plant == "pinocchio" else f"{row['robot']} ({plant})"
+
+
 def _phase_label(phase: Sequence[float], last: bool) -> str:
     return f"[{phase[0]:g}, {phase[1]:g}{']' if last else ')'}"
 
@@ -61,7 +67,7 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
         rms = list(r["rms_error"]) + [None] * (len(phases) - len(r["rms_error"]))
         ch = _chaotic(r["controller"])
         cells = (
-            [r["robot"], str(r["case"]), r["controller"], r["gains"], f"{1e3 * r['substep']:.3g}"]
+            [_robot_label(r), str(r["case"]), r["controller"], r["gains"], f"{1e3 * r['substep']:.3g}"]
             + [_num(x, chaotic=ch) for x in rms]
             + [
                 _num(r["max_abs_error"], chaotic=ch),
@@ -83,8 +89,8 @@ def format_summary_table(
     rows: Sequence[dict[str, Any]], keys: Sequence[str] = ("ct", "smnn", "smnn-rule")
 ) -> str:
     """The compact table (docs/studies/zoo.md): per robot and case, RMS error after 2 s and torque."""
-    by = {(r["robot"], r["case"], r["controller"]): r for r in rows}
-    pairs = list(dict.fromkeys((r["robot"], r["case"]) for r in rows))
+    by = {(_robot_label(r), r["case"], r["controller"]): r for r in rows}
+    pairs = list(dict.fromkeys((_robot_label(r), r["case"]) for r in rows))
     head = ["robot", "case"]
     for key in keys:
         head += [f"{key}: RMS e after 2 s", f"{key}: RMS tau/limit"] + (
@@ -128,8 +134,8 @@ def format_field_table(rows: Sequence[dict[str, Any]]) -> str:
     RMS error pooled over joints after 2 s, RMS / peak torque and chatter over the URDF
     limit, and the verdict against CT; chaotic columns with 2 significant digits.
     """
-    by = {(r["robot"], r["case"], r["controller"]): r for r in rows}
-    pairs = list(dict.fromkeys((r["robot"], r["case"]) for r in rows))
+    by = {(_robot_label(r), r["case"], r["controller"]): r for r in rows}
+    pairs = list(dict.fromkeys((_robot_label(r), r["case"]) for r in rows))
     lines = [
         "| robot | case | controller | RMS e [2,6) / [6,10] (rad) | RMS tau / limit | peak tau / limit | "
         "chatter / limit | status |",

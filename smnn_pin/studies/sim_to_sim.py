@@ -1,0 +1,255 @@
+"""Sim to sim: the controllers a real arm can run, on the Pinocchio plant and on MuJoCo (issue 23).
+
+Every (robot, case, controller) of :data:`ROBOTS` x (1, 2) x :data:`CONTROLLERS` runs twice
+through the zoo (:mod:`smnn_pin.studies.zoo`), at the URDF's effort limits: on the Pinocchio
+plant (ABA + RK4 at the zoo's step) and on MuJoCo with its defaults (``implicitfast`` at
+h = Ts = 1 ms, contacts and joint limits on, the URDF's joint damping and friction, the
+scenario's Coulomb friction as ``frictionloss``). The table gives, per run pair, the RMS
+tracking error after the payload (over [2 s, T], all joints) on each plant and their ratio
+MuJoCo / Pinocchio; per controller, the geometric mean and the range of that ratio.
+
+Regenerate (``docs/studies/mujoco.md`` quotes ``sim2sim.md``)::
+
+    python -m smnn_pin.studies.sim_to_sim --out out/sim2sim
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, Sequence
+
+from ..exceptions import ConfigurationError
+from ..results import check_writable, write_json
+from .zoo import ZooRobot, execute, zoo_controller, zoo_jobs, zoo_robot
+
+#: The arms of the study (the zoo's entries: grippers locked).
+ROBOTS: tuple[str, ...] = ("ur5", "panda", "kinova", "z1", "two_link_wai2003")
+#: Zoo column keys of the controllers a real arm can run.
+CONTROLLERS: tuple[str, ...] = ("ct", "smc", "slotine-li", "practical")
+#: Start of the phase the ratio is taken over [s] (the payload's time in every zoo scenario).
+PAYLOAD_TIME = 2.0
+
+
+def rms_after(row: dict[str, Any], t0: float = PAYLOAD_TIME) -> float | None:
+    """The RMS error over [t0, T] (all joints) of a zoo row, from its per-phase pooled RMS values."""
+    num = den = 0.0
+    for (a, b), rms in zip(row["phases"], row["rms_error"]):
+        if a < t0 - 1e-9:
+            continue
+        if rms is None:
+            return None
+        num += (b - a) * rms**2
+        den += b - a
+    return math.sqrt(num / den) if den > 0 else None
+
+
+def pair_rows(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One entry per (robot, case, controller): both plants' RMS after the payload and the ratio."""
+    by = {(r["robot"], r["case"], r["controller"], r["plant"]): r for r in rows if r["kind"] == "zoo"}
+    keys = list(dict.fromkeys((r["robot"], r["case"], r["controller"]) for r in rows if r["kind"] == "zoo"))
+    out = []
+    for robot, case, ctrl in keys:
+        pin_row, mj_row = by.get((robot, case, ctrl, "pinocchio")), by.get((robot, case, ctrl, "mujoco"))
+        entry: dict[str, Any] = {"robot": robot, "case": case, "controller": ctrl}
+        for name, row in (("pinocchio", pin_row), ("mujoco", mj_row)):
+            entry[name] = (
+                None
+                if row is None
+                else {
+                    "rms_after": None if row["diverged"] else rms_after(row),
+                    "peak_torque_ratio": row["peak_torque_ratio"],
+                    "diverged": row["diverged"],
+                    "t_end": row["t_end"],
+                    "substep": row["substep"],
+                }
+            )
+        a = entry["pinocchio"] and entry["pinocchio"]["rms_after"]
+        b = entry["mujoco"] and entry["mujoco"]["rms_after"]
+        entry["ratio"] = b / a if a and b else None
+        out.append(entry)
+    return out
+
+
+def per_controller(entries: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per controller: the geometric mean, smallest and largest MuJoCo / Pinocchio ratio, runs lost."""
+    out = []
+    for ctrl in dict.fromkeys(e["controller"] for e in entries):
+        mine = [e for e in entries if e["controller"] == ctrl]
+        ratios = [e["ratio"] for e in mine if e["ratio"] is not None]
+        lost = sum(1 for e in mine for p in ("pinocchio", "mujoco") if e[p] is None or e[p]["diverged"])
+        geo = math.exp(sum(math.log(r) for r in ratios) / len(ratios)) if ratios else None
+        out.append(
+            {
+                "controller": ctrl,
+                "geomean_ratio": geo,
+                "min_ratio": min(ratios, default=None),
+                "max_ratio": max(ratios, default=None),
+                "pairs": len(mine),
+                "lost_runs": lost,
+            }
+        )
+    return out
+
+
+def _num(x: float | None, fmt: str = ".3g") -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def _cell(side: dict[str, Any] | None) -> str:
+    if side is None:
+        return "-"
+    if side["diverged"]:
+        return f"lost at {side['t_end']:.2f} s"
+    return _num(side["rms_after"], ".3e")
+
+
+def format_markdown(summary: dict[str, Any]) -> str:
+    """``sim2sim.md``: the per-controller summary and the table of run pairs."""
+    s = summary["settings"]
+    lines = [
+        "# Sim to sim: the Pinocchio plant and MuJoCo",
+        "",
+        f"MuJoCo {s['mujoco']['version']}, options {s['mujoco']['options']}, "
+        f"h = {1e3 * s['mujoco']['timestep']:g} ms; Pinocchio plant: RK4 at the zoo's step. "
+        f"Horizon {s['horizon']:g} s, Ts 1 ms, seed {s['seed']}, torque limit: the URDF's effort limits. "
+        f"RMS e after the payload: all joints, [2, {s['horizon']:g}] s [rad]; ratio: MuJoCo / Pinocchio.",
+        "",
+        "## Per controller",
+        "",
+        "| controller | ratio: geometric mean | smallest | largest | pairs | runs lost |",
+        "|---|---|---|---|---|---|",
+    ]
+    for c in summary["controllers"]:
+        lines.append(
+            f"| {c['controller']} | {_num(c['geomean_ratio'])} | {_num(c['min_ratio'])} | "
+            f"{_num(c['max_ratio'])} | {c['pairs']} | {c['lost_runs']} |"
+        )
+    lines += [
+        "",
+        "## Run pairs",
+        "",
+        "| robot | case | controller | RMS e after payload, Pinocchio | RMS e after payload, MuJoCo | "
+        "ratio | peak tau/limit (P / M) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for e in summary["pairs"]:
+        p, m = e["pinocchio"], e["mujoco"]
+        peaks = " / ".join(_num(None if x is None else x["peak_torque_ratio"], ".2g") for x in (p, m))
+        lines.append(
+            f"| {e['robot']} | {e['case']} | {e['controller']} | {_cell(p)} | {_cell(m)} | "
+            f"{_num(e['ratio'])} | {peaks} |"
+        )
+    if summary.get("interrupted"):
+        lines += [
+            "",
+            f"**Interrupted**: {summary['interrupted']['finished']} of "
+            f"{summary['interrupted']['runs']} runs finished; run the command again for the whole table.",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def run_sim_to_sim(
+    out: str | Path,
+    *,
+    robots: Sequence[str] = ROBOTS,
+    controllers: Sequence[str] = CONTROLLERS,
+    cases: Sequence[int] = (1, 2),
+    horizon: float = 10.0,
+    seed: int = 0,
+    workers: int = 2,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run the study; write ``out/sim2sim.md``, ``out/sim2sim.json`` and every run under ``out/runs``.
+
+    Returns:
+        What ``sim2sim.json`` holds: ``settings``, ``pairs``, ``controllers``, ``rows`` (the zoo rows).
+    """
+    from ..plants.mujoco import DEFAULT_OPTIONS, import_mujoco
+    from .zoo.spec import ZOO_TS
+
+    mj = import_mujoco()
+    if not cases or any(c not in (1, 2) for c in cases):
+        raise ConfigurationError(f"cases must be 1 (no friction) and/or 2 (friction), got {list(cases)}")
+    entries: list[ZooRobot] = [zoo_robot(name) for name in robots]
+    columns = [zoo_controller(key) for key in controllers]
+    out = Path(out)
+    check_writable(out)
+    jobs = zoo_jobs(entries, columns, cases, horizon, seed, figures=False, plants=("pinocchio", "mujoco"))
+    jobs = [replace(job, torque_limit="urdf") for job in jobs]
+    settings = {
+        "robots": list(robots),
+        "controllers": list(controllers),
+        "cases": list(cases),
+        "horizon": horizon,
+        "seed": seed,
+        "torque_limit": "urdf",
+        "mujoco": {"version": mj.__version__, "options": DEFAULT_OPTIONS, "timestep": ZOO_TS},
+    }
+    done: list[dict[str, Any] | None] = [None] * len(jobs)
+    try:
+        execute(jobs, str(out), workers, progress, into=done)
+    except KeyboardInterrupt:
+        rows = [r for r in done if r is not None]
+        summary = _summary(settings, rows)
+        summary["interrupted"] = {"finished": len(rows), "runs": len(jobs)}
+        _write(out, summary)
+        raise
+    summary = _summary(settings, [r for r in done if r is not None])
+    _write(out, summary)
+    return summary
+
+
+def _summary(settings: dict[str, Any], rows: list[dict[str, Any]]) -> dict[str, Any]:
+    pairs = pair_rows(rows)
+    return {"settings": settings, "pairs": pairs, "controllers": per_controller(pairs), "rows": rows}
+
+
+def _write(out: Path, summary: dict[str, Any]) -> None:
+    write_json(out / "sim2sim.json", summary)
+    (out / "sim2sim.md").write_text(format_markdown(summary))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m smnn_pin.studies.sim_to_sim``: run the study, print the per-controller table."""
+    from ..exceptions import SmnnPinError
+
+    p = argparse.ArgumentParser(
+        prog="python -m smnn_pin.studies.sim_to_sim", description=__doc__.splitlines()[0]
+    )
+    p.add_argument("--out", default="out/sim2sim", help="output folder (default: out/sim2sim)")
+    p.add_argument("--robots", default=",".join(ROBOTS), help="comma-separated robots")
+    p.add_argument("--controllers", default=",".join(CONTROLLERS), help="comma-separated zoo controller keys")
+    p.add_argument("--cases", default="1,2", help="comma-separated cases (default: 1,2)")
+    p.add_argument("--horizon", type=float, default=10.0, help="final time [s]")
+    p.add_argument("--jobs", type=int, default=2, help="worker processes (default: 2)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+    try:
+        cases = [int(c) for c in args.cases.split(",") if c.strip()]
+        summary = run_sim_to_sim(
+            args.out,
+            robots=[r.strip() for r in args.robots.split(",") if r.strip()],
+            controllers=[c.strip() for c in args.controllers.split(",") if c.strip()],
+            cases=cases,
+            horizon=args.horizon,
+            workers=args.jobs,
+            progress=not args.quiet,
+        )
+    except (SmnnPinError, ValueError) as err:
+        print(f"sim_to_sim: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"sim_to_sim: interrupted; the finished runs are in {args.out}/sim2sim.md", file=sys.stderr)
+        return 130
+    text = format_markdown(summary)
+    print(text.split("## Run pairs", 1)[0].strip())
+    print(f"wrote {Path(args.out) / 'sim2sim.md'} and {Path(args.out) / 'sim2sim.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
