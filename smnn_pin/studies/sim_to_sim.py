@@ -24,6 +24,7 @@ from typing import Any, Sequence
 
 from ..exceptions import ConfigurationError
 from ..results import check_writable, write_json
+from .interrupts import as_interrupted, mark_interrupted, shielded, sigterm_raises
 from .zoo import ZooRobot, execute, zoo_controller, zoo_jobs, zoo_robot
 
 #: The arms of the study (the zoo's entries: grippers locked).
@@ -143,13 +144,7 @@ def format_markdown(summary: dict[str, Any]) -> str:
             f"| {e['robot']} | {e['case']} | {e['controller']} | {_cell(p)} | {_cell(m)} | "
             f"{_num(e['ratio'])} | {peaks} |"
         )
-    if summary.get("interrupted"):
-        lines += [
-            "",
-            f"**Interrupted**: {summary['interrupted']['finished']} of "
-            f"{summary['interrupted']['runs']} runs finished; run the command again for the whole table.",
-        ]
-    return "\n".join(lines) + "\n"
+    return mark_interrupted("\n".join(lines) + "\n", summary.get("interrupted"), "this table")
 
 
 def run_sim_to_sim(
@@ -192,12 +187,15 @@ def run_sim_to_sim(
     done: list[dict[str, Any] | None] = [None] * len(jobs)
     try:
         execute(jobs, str(out), workers, progress, into=done)
-    except KeyboardInterrupt:
-        rows = [r for r in done if r is not None]
-        summary = _summary(settings, rows)
-        summary["interrupted"] = {"finished": len(rows), "runs": len(jobs)}
-        _write(out, summary)
-        raise
+    except KeyboardInterrupt as err:  # Ctrl-C or SIGTERM: keep what finished, say so, stop
+        with shielded():
+            stop = as_interrupted(err)
+            rows = [r for r in done if r is not None]
+            summary = _summary(settings, rows)
+            summary["interrupted"] = {"signal": stop.signum, "finished": len(rows), "runs": len(jobs)}
+            _write(out, summary)
+            stop.message = f"sim to sim interrupted: {len(rows)} of {len(jobs)} runs kept in {out}/sim2sim.md"
+        raise stop from None
     summary = _summary(settings, [r for r in done if r is not None])
     _write(out, summary)
     return summary
@@ -230,21 +228,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         cases = [int(c) for c in args.cases.split(",") if c.strip()]
-        summary = run_sim_to_sim(
-            args.out,
-            robots=[r.strip() for r in args.robots.split(",") if r.strip()],
-            controllers=[c.strip() for c in args.controllers.split(",") if c.strip()],
-            cases=cases,
-            horizon=args.horizon,
-            workers=args.jobs,
-            progress=not args.quiet,
-        )
+        with sigterm_raises():
+            summary = run_sim_to_sim(
+                args.out,
+                robots=[r.strip() for r in args.robots.split(",") if r.strip()],
+                controllers=[c.strip() for c in args.controllers.split(",") if c.strip()],
+                cases=cases,
+                horizon=args.horizon,
+                workers=args.jobs,
+                progress=not args.quiet,
+            )
     except (SmnnPinError, ValueError) as err:
         print(f"sim_to_sim: error: {err}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"sim_to_sim: interrupted; the finished runs are in {args.out}/sim2sim.md", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as err:
+        stop = as_interrupted(err)
+        print(f"sim_to_sim: {stop.message}", file=sys.stderr)
+        return stop.exit_code
     text = format_markdown(summary)
     print(text.split("## Run pairs", 1)[0].strip())
     print(f"wrote {Path(args.out) / 'sim2sim.md'} and {Path(args.out) / 'sim2sim.json'}")
