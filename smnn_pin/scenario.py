@@ -348,7 +348,8 @@ def build(scenario: Scenario, robot: Robot | None = None, *, check_step: bool = 
     if scenario.disturbance_time is not None and scenario.disturbance_scale > 0:
         amplitude = dist_amp * scenario.disturbance_scale
         disturbance = Disturbance.create(nv, amplitude, 5.0, scenario.disturbance_time)
-    if check_step and scenario.case == 2:
+    rk4 = scenario.plant == "pinocchio" or mujoco_options(scenario.mujoco)["integrator"] == "rk4"
+    if check_step and scenario.case == 2 and rk4:  # (MuJoCo's implicit integrators take stiff damping)
         check_plant_step(nominal, friction.viscous, scenario.substep, scenario.ts)
     plant = Plant(
         nominal.copy(),
