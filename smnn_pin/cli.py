@@ -100,6 +100,14 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--lock", action="append", default=[], help="joint to lock (repeatable)")
     p.add_argument(
+        "--tip",
+        metavar="LINK",
+        default=None,
+        help="control one chain of a tree: the joints from the root to LINK, the others locked at home "
+        "(smnn-pin robots lists the tips)",
+    )
+    p.add_argument("--base", metavar="LINK", default=None, help="with --tip: the chain starts below LINK")
+    p.add_argument(
         "--package-dir",
         action="append",
         default=[],
@@ -249,6 +257,8 @@ def scenario_from_args(args: argparse.Namespace) -> Any:
         end_effector=getattr(args, "ee_frame", None),
         plant=plant,
         mujoco=mujoco,
+        tip=getattr(args, "tip", None),
+        base=getattr(args, "base", None),
     )
 
 

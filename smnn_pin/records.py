@@ -46,6 +46,8 @@ def robot_record(robot: Robot) -> dict[str, Any]:
         "locked_joints": locked_values(robot),
         "gravity": np.array(robot.model.gravity.linear).tolist(),
         "end_effector": robot.end_effector,
+        "tip": robot.tip,
+        "base": robot.base,
         "package_dirs": [str(p) for p in robot.package_dirs],
         "joint_names": list(robot.joint_names),
         "q_home": robot.q_home.tolist(),
@@ -71,6 +73,8 @@ def rebuild_robot(record: dict[str, Any]) -> Robot:
         lock_values=scalar,
         package_dirs=record.get("package_dirs") or (),
         end_effector=record.get("end_effector"),
+        tip=record.get("tip"),
+        base=record.get("base"),
     )
     check_robot_record(robot, record)
     return robot

@@ -124,6 +124,8 @@ class Robot:
         q_lock: Full-model configuration the locked joints are held at.
         q_home: A neutral configuration of ``model`` (nq,), e.g. an SRDF posture.
         end_effector: Name of the end-effector frame (default: guessed).
+        tip: The link whose chain this model is (:func:`load_robot`'s ``tip``), for records.
+        base: The link the chain starts below (``base``), for records.
 
     Raises:
         UnsupportedModelError: Floating base, unsupported joint, or no joint.
@@ -142,6 +144,8 @@ class Robot:
         q_lock: np.ndarray | None = None,
         q_home: np.ndarray | None = None,
         end_effector: str | None = None,
+        tip: str | None = None,
+        base: str | None = None,
     ):
         _check_model(model, name)
         self.model = model
@@ -153,6 +157,8 @@ class Robot:
         self.full_model = full_model if full_model is not None else model
         self.locked_joints = tuple(locked_joints)
         self.q_lock = None if q_lock is None else np.array(q_lock, dtype=float)
+        self.tip = tip
+        self.base = base
         self.nq: int = model.nq
         self.nv: int = model.nv
         #: True when configuration and velocity spaces coincide (no continuous joint).
@@ -188,6 +194,8 @@ class Robot:
             q_lock=self.q_lock,
             q_home=self.q_home,
             end_effector=self.end_effector,
+            tip=self.tip,
+            base=self.base,
         )
         # Keep the original (payload-free) inertias of this robot.
         other._original_inertias = [pin.Inertia(i) for i in self._original_inertias]
@@ -216,8 +224,13 @@ class Robot:
         return lower, upper
 
     def total_mass(self) -> float:
-        """Mass of the whole chain without payload, in [kg]."""
-        return float(sum(inertia.mass for inertia in self._original_inertias))
+        """Mass of the whole chain without payload, in [kg].
+
+        With a ``tip`` (one chain of a tree), the mass the chain's joints move: the rest of the
+        tree (a torso, the other arm, a mobile base) is fixed to the world and does not count.
+        """
+        inertias = self._original_inertias[1:] if self.tip is not None else self._original_inertias
+        return float(sum(inertia.mass for inertia in inertias))
 
     # ------------------------------------------------------------ coordinates
     def coords_to_config(self, theta: np.ndarray) -> np.ndarray:
@@ -700,6 +713,46 @@ def _lock(
     return reduced, q_lock, q_home
 
 
+def chain_joints(model: pin.Model, tip: str, base: str | None = None) -> list[str]:
+    """The joints on the path from the root (or from below the link ``base``) to the link ``tip``.
+
+    Args:
+        model: The full model.
+        tip: A link (URDF ``<link>``) name.
+        base: A link on the path from the root to ``tip``; the chain starts with the first
+            joint below it. None: the root.
+
+    Returns:
+        Joint names, root first.
+
+    Raises:
+        FrameNameError: ``tip`` or ``base`` is not a link (lists the links).
+        ConfigurationError: ``base`` is not on the root-to-tip path, or no joint lies between them.
+    """
+    links = {f.name: f for f in model.frames if f.type == pin.FrameType.BODY}
+
+    def link(name: str, what: str) -> Any:
+        if name not in links:
+            others = sorted({str(f.type) for f in model.frames if f.name == name})
+            if others:
+                raise ConfigurationError(f'{what} "{name}" is a {"/".join(others)} frame, not a link')
+            err = FrameNameError(name, sorted(links))
+            err.args = (f'{what} "{name}" is not a link of the model; links are {sorted(links)}',)
+            raise err
+        return links[name]
+
+    path = list(model.supports[link(tip, "tip").parentJoint])[1:]  # joint ids, root first
+    if base is not None:
+        above = link(base, "base").parentJoint
+        if above != 0 and above not in path:
+            raise ConfigurationError(f'Link "{base}" is not on the path from the root to the tip "{tip}"')
+        path = path[path.index(above) + 1 :] if above in path else path
+    if not path:
+        start = f'link "{base}"' if base is not None else "the root"
+        raise ConfigurationError(f'No joint moves the link "{tip}" relative to {start}: nothing to control')
+    return [model.names[j] for j in path]
+
+
 def load_robot(
     spec: str | Path,
     *,
@@ -707,6 +760,8 @@ def load_robot(
     lock_values: Mapping[str, float] | None = None,
     package_dirs: Sequence[str | Path] = (),
     end_effector: str | None = None,
+    tip: str | None = None,
+    base: str | None = None,
 ) -> Robot:
     """Load a fixed-base robot.
 
@@ -719,7 +774,10 @@ def load_robot(
             robot's home posture (SRDF reference posture, else neutral).
         package_dirs: Extra folders for ``package://`` mesh URIs (a URDF's own
             folder and its parent are always searched).
-        end_effector: End-effector frame name (default: guessed from the last joint).
+        end_effector: End-effector frame name (default: the tip, else guessed from the last joint).
+        tip: Control one chain of a tree: the joints on the path from the root to this link;
+            every other joint is locked at its home value (Pinocchio's reduced model).
+        base: With ``tip``: the chain starts below this link (its joints above are locked too).
 
     Returns:
         The robot.
@@ -730,7 +788,10 @@ def load_robot(
         UnsupportedModelError: Floating base, unsupported joint, no joint, or
             moving links without inertial data (M(q) singular).
         JointNameError: A joint to lock does not exist.
+        FrameNameError: ``tip`` or ``base`` is not a link.
     """
+    if base is not None and tip is None:
+        raise ConfigurationError("base needs tip (the chain runs from below the base to the tip link)")
     lock_values = dict(lock_values or {})
     text = str(spec)
     path = Path(text).expanduser()
@@ -764,6 +825,13 @@ def load_robot(
     if "gravity" in sidecar:
         model.gravity.linear = np.asarray(sidecar["gravity"], dtype=float)
     full_model = pin.Model(model)
+    if tip is not None:
+        chain = set(chain_joints(model, tip, base))
+        user = set(locked_joints)
+        names = [model.names[i] for i in range(1, model.njoints)]
+        for joint_name in user - set(names):
+            raise JointNameError(joint_name, names)
+        locked_joints = [n for n in names if n not in chain or n in user]
     reduced, q_lock, q_home = _lock(model, q_full, locked_joints, lock_values)
     _check_model(reduced, name)
     _check_links_and_mimic(reduced, name, urdf_path)
@@ -778,7 +846,9 @@ def load_robot(
         locked_joints=locked_joints,
         q_lock=q_lock,
         q_home=q_home,
-        end_effector=end_effector or sidecar.get("end_effector"),
+        end_effector=end_effector or tip or sidecar.get("end_effector"),
+        tip=tip,
+        base=base,
     )
 
 

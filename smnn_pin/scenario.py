@@ -11,11 +11,11 @@ Two families:
     home posture (SRDF reference posture, else neutral), with
     ``A_j = min(amplitude, 0.8 * distance from center to the nearer joint limit)``
     (amplitude default 0.5 rad or m; continuous joints take ``amplitude``);
-  - payload: ``payload_fraction`` (default 0.1) of the robot's total mass, a
-    point mass at the end-effector frame, from 2 s;
+  - payload: ``payload_fraction`` (default 0.1) of the robot's total mass (with a
+    ``tip``: the mass its chain moves), a point mass at the end-effector frame, from 2 s;
   - gravity scale ``g_j``: max over the reference's path of |G_j(q)| on the
-    nominal model, floored at 10 % of the largest joint's (so joints that
-    gravity never loads still get a disturbance and friction);
+    nominal model, floored at 10 % of the largest joint's of its kind, revolute or
+    prismatic (so joints that gravity never loads still get a disturbance and friction);
   - disturbance from 6 s: ``0.1 g_j sin(5 t)`` (the paper's 5 N m is about 10 %
     of its shoulder's gravity load);
   - Case 2 friction: viscous ``0.23 g_j`` N m s/rad and Coulomb ``0.01 g_j`` N m
@@ -80,6 +80,10 @@ class Scenario:
             default a file motion is tracked as given (q_m = q_d).
         end_effector: End-effector frame (payload, Cartesian paths); None: guessed.
         lock_values: Positions of locked joints [rad] or [m]; others: home posture.
+        tip: Control one chain of a tree: the joints from the root to this link; every other
+            joint locked at home (Pinocchio's reduced model; see :func:`~smnn_pin.robot.load_robot`).
+            With a tip, the default gripper locks do not apply.
+        base: With ``tip``: the chain starts below this link.
         plant: The true system's simulator: ``pinocchio`` (ABA + RK4, the default) or
             ``mujoco`` (:class:`~smnn_pin.plants.mujoco.MujocoPlant`; the nominal model stays
             the URDF's).
@@ -113,6 +117,8 @@ class Scenario:
     lock_values: dict[str, float] = field(default_factory=dict)
     plant: str = "pinocchio"
     mujoco: dict[str, Any] = field(default_factory=dict)
+    tip: str | None = None
+    base: str | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
@@ -227,17 +233,32 @@ def default_locked_joints(robot: str) -> tuple[str, ...]:
     return _GRIPPERS.get(robot, ())
 
 
+def scenario_locked_joints(scenario: Scenario) -> tuple[str, ...]:
+    """The joints a scenario locks by name: its own, else (without a tip) the default gripper locks."""
+    if scenario.locked_joints or scenario.tip is not None:
+        return tuple(scenario.locked_joints)
+    return default_locked_joints(scenario.robot)
+
+
 def gravity_scale(robot: Robot, reference: Reference, n_points: int = 41) -> np.ndarray:
-    """g_j: max |G_j| along the reference's command path, floored at 10 % of the max."""
+    """g_j: max |G_j| along the reference's command path, floored at 10 % of the max of its kind.
+
+    The floor is taken among joints of one kind, revolute (N m) or prismatic (N): a torque
+    floor made from a force would give a light wrist the load of a torso lift (tiago's
+    306 N torso made every arm joint's floor 30 N m, ten times its own gravity load).
+    """
     t = np.linspace(0.0, reference.command.period, n_points)
     path = reference.command(t)
     g = np.zeros(robot.nv)
     for theta in path:
         g = np.maximum(g, np.abs(robot.gravity(robot.coords_to_config(theta))))
-    top = g.max()
-    if top <= 0:
-        top = 1.0
-    return np.maximum(g, 0.1 * top)
+    prismatic = np.array(["JointModelP" in kind for kind in robot.joint_types])
+    floor = np.zeros(robot.nv)
+    for kind in (prismatic, ~prismatic):
+        if kind.any():
+            top = g[kind].max()
+            floor[kind] = 0.1 * (top if top > 0 else 1.0)
+    return np.maximum(g, floor)
 
 
 def generic_reference(robot: Robot, kind: str, amplitude: float, wn: float) -> Reference:
@@ -301,7 +322,7 @@ def build(scenario: Scenario, robot: Robot | None = None, *, check_step: bool = 
         check_step: Refuse a Case 2 friction too stiff for the scenario's RK4 step
             (:func:`check_plant_step`); off for callers that choose the step afterwards.
     """
-    locked = scenario.locked_joints or default_locked_joints(scenario.robot)
+    locked = scenario_locked_joints(scenario)
     if robot is not None and _is_scenario_robot(robot, scenario):
         nominal = robot.copy()
     else:
@@ -311,6 +332,8 @@ def build(scenario: Scenario, robot: Robot | None = None, *, check_step: bool = 
             lock_values=scenario.lock_values,
             package_dirs=scenario.package_dirs,
             end_effector=scenario.end_effector,
+            tip=scenario.tip,
+            base=scenario.base,
         )
     nv = nominal.nv
     rules: dict[str, Any] = {}
@@ -401,6 +424,8 @@ def _is_scenario_robot(robot: Robot, scenario: Scenario) -> bool:
     from .records import locked_values
 
     if scenario.end_effector is not None and robot.end_effector != scenario.end_effector:
+        return False
+    if (robot.tip, robot.base) != (scenario.tip, scenario.base):
         return False
     values = locked_values(robot)
     return all(values.get(name) == float(v) for name, v in scenario.lock_values.items())

@@ -16,14 +16,14 @@ import numpy as np
 from ..controllers import REGISTRY
 from ..controllers.base import Controller
 from ..robot import Robot, load_robot
-from ..scenario import Built, Scenario, build, default_locked_joints
+from ..scenario import Built, Scenario, build, scenario_locked_joints
 from ..simulate import SimulationResult
 
 
 def robot_key(scenario: Scenario) -> tuple[Any, ...]:
     """What identifies the robot a scenario loads."""
-    locked = tuple(scenario.locked_joints or default_locked_joints(scenario.robot))
-    return (scenario.robot, locked, tuple(scenario.package_dirs))
+    locked = scenario_locked_joints(scenario)
+    return (scenario.robot, locked, tuple(scenario.package_dirs), scenario.tip, scenario.base)
 
 
 def batch_key(scenario: Scenario) -> tuple[Any, ...]:
@@ -62,7 +62,9 @@ class RobotCache:
         """The (shared, do not modify) loaded robot of a scenario."""
         key = robot_key(scenario)
         if key not in self._robots:
-            self._robots[key] = load_robot(scenario.robot, locked_joints=key[1], package_dirs=key[2])
+            self._robots[key] = load_robot(
+                scenario.robot, locked_joints=key[1], package_dirs=key[2], tip=key[3], base=key[4]
+            )
         return self._robots[key]
 
     def build(self, scenario: Scenario) -> Built:
