@@ -66,6 +66,7 @@ AXES: dict[str, AxisSpec] = {
         "reference", "str", "sinusoid, triangle, constant or joint trajectory files (.csv/.npz)"
     ),
     "robot": AxisSpec("robot", "str", "robot names or URDF paths"),
+    "tip": AxisSpec("tip", "str", "tip links: one chain of a tree per value (see --tip)"),
     "plant": AxisSpec("plant", "str", "plants: pinocchio, mujoco (MuJoCo runs go member by member)"),
     "amplitude": AxisSpec("amplitude", "float", "reference amplitude [rad]", "reference amplitude [rad]"),
     "ts": AxisSpec("ts", "float", "controller period [s]", "Ts [s]"),

@@ -25,7 +25,7 @@ def add_zoo_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--robots",
         default=",".join(r.name for r in ZOO),
-        help="comma-separated robot names (default: the zoo)",
+        help="comma-separated robot names, NAME@TIP for one chain of a tree (default: the zoo)",
     )
     p.add_argument(
         "--controllers",

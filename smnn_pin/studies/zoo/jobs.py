@@ -31,9 +31,12 @@ from .spec import (
 
 
 @lru_cache(maxsize=None)
-def _robot_facts(name: str, locked: tuple[str, ...], case: int) -> tuple[float, tuple[float, ...], int, str]:
+def _robot_facts(entry: ZooRobot, case: int) -> tuple[float, tuple[float, ...], int, str]:
     """(plant step, effort limits, nv, payload description) of a robot and case (cached per process)."""
-    built = build(Scenario(robot=name, case=case, locked_joints=locked), check_step=False)  # h chosen here
+    sc = Scenario(
+        robot=entry.name, case=case, locked_joints=entry.locked_joints, tip=entry.tip, base=entry.base
+    )
+    built = build(sc, check_step=False)  # the step is chosen here
     friction = built.plant.friction
     h = plant_substep(built.robot, None if friction is None else friction.viscous)
     loads = [ev.payload for ev in built.plant.payload_events if ev.payload is not None]
@@ -78,20 +81,20 @@ class ZooJob:
     def label(self) -> str:
         """Short description, for the progress bar."""
         on = "" if self.plant == "pinocchio" else f" on {self.plant}"
-        return f"{self.robot.name} case {self.case} {self.controller.key}{on}"
+        return f"{self.robot.key} case {self.case} {self.controller.key}{on}"
 
     @property
     def folder(self) -> str:
         """Run folder relative to the output folder."""
         on = "" if self.plant == "pinocchio" else f"@{self.plant}"
-        return f"runs/{self.robot.name}/case{self.case}/{self.controller.key}{on}"
+        return f"runs/{self.robot.key}/case{self.case}/{self.controller.key}{on}"
 
 
 def job_scenario(job: ZooJob, substep: float) -> Scenario:
     """The scenario of a job (generic or paper rules by robot; see :mod:`smnn_pin.scenario`)."""
     options: dict[str, Any] = {}
     if job.controller.gains == "rule":
-        options = rule_options(_nominal(job.robot.name, job.robot.locked_joints))
+        options = rule_options(_nominal(job.robot))
     elif job.controller.gains == PRESET_URDF_LIMIT:
         options = {"torque_limit": "urdf"}  # the practical preset at the robot's own effort limits
     return Scenario(
@@ -108,12 +111,14 @@ def job_scenario(job: ZooJob, substep: float) -> Scenario:
         locked_joints=job.robot.locked_joints,
         plant=job.plant,
         torque_limit=job.torque_limit,
+        tip=job.robot.tip,
+        base=job.robot.base,
     )
 
 
 @lru_cache(maxsize=None)
-def _nominal(name: str, locked: tuple[str, ...]) -> Robot:
-    return load_robot(name, locked_joints=locked)
+def _nominal(entry: ZooRobot) -> Robot:
+    return load_robot(entry.name, locked_joints=entry.locked_joints, tip=entry.tip, base=entry.base)
 
 
 def run_job(job: ZooJob, out: str | None) -> dict[str, Any]:
@@ -127,15 +132,14 @@ def run_job(job: ZooJob, out: str | None) -> dict[str, Any]:
         The row: the job's description, the plant step, :func:`table_row`'s numbers
         and (when saved) the run folder.
     """
-    locked = job.robot.locked_joints
-    h, effort, nv, payload = _robot_facts(job.robot.name, locked, job.case)
+    h, effort, nv, payload = _robot_facts(job.robot, job.case)
     substep = job.substep if job.substep is not None else h
     if job.plant == "mujoco" and job.substep is None:
         substep = ZOO_TS  # MuJoCo's own step at 1 ms (its implicit damping takes the stiff wrists)
     scenario = job_scenario(job, substep)
     result = run(scenario)
     row: dict[str, Any] = {
-        "robot": job.robot.name,
+        "robot": job.robot.key,
         "nv": nv,
         "case": job.case,
         "controller": job.controller.key,
@@ -162,11 +166,11 @@ def run_job(job: ZooJob, out: str | None) -> dict[str, Any]:
 
 
 def _save_figure(result: Any, job: ZooJob, out: Path) -> str:
-    robot = _nominal(job.robot.name, job.robot.locked_joints)
+    robot = _nominal(job.robot)
     from ...plots import save_tracking_figure
 
     units = ["m" if kind.replace("JointModel", "").startswith("P") else "rad" for kind in robot.joint_types]
-    rel = f"figures/{job.robot.name}.png"
+    rel = f"figures/{job.robot.key}.png"
     title = f"Robot zoo, {job.controller.key} ({job.controller.gains} gains)"
     save_tracking_figure(result, out / rel, joint_names=robot.joint_names, units=units, title=title)
     return rel

@@ -206,11 +206,11 @@ def _write(out: Path, summary: dict[str, Any]) -> None:
 
 
 def _robot_summary(entry: ZooRobot) -> dict[str, Any]:
-    robot = _nominal(entry.name, entry.locked_joints)
+    robot = _nominal(entry)
     return {
-        "name": entry.name,
+        "name": entry.key,
         "nv": robot.nv,
-        "locked_joints": list(entry.locked_joints),
+        "locked_joints": list(entry.locked_joints) if entry.tip is None else list(robot.locked_joints),
         "note": entry.note,
         "joints": robot.joint_names,
         "end_effector": robot.end_effector,

@@ -29,11 +29,20 @@ class ZooRobot:
         name: ``load_robot`` name.
         locked_joints: Joints locked out (grippers), so the robot is just its arm.
         note: Shown in the table.
+        tip: One chain of a tree (``load_robot``'s ``tip``): the joints from the root to this link.
+        base: With ``tip``: the chain starts below this link.
     """
 
     name: str
     locked_joints: tuple[str, ...] = ()
     note: str = ""
+    tip: str | None = None
+    base: str | None = None
+
+    @property
+    def key(self) -> str:
+        """Row label and folder name: the name, with ``@TIP`` (and ``@BASE``) for a chain of a tree."""
+        return "@".join(p for p in (self.name, self.tip, self.base) if p is not None)
 
 
 #: The zoo: example-robot-data arms (grippers locked) and the paper's arm.
@@ -82,7 +91,19 @@ CONTROLLERS: tuple[ZooController, ...] = (
 
 
 def zoo_robot(name: str) -> ZooRobot:
-    """The zoo entry of a robot name; other names get an entry with nothing locked."""
+    """The zoo entry of a robot name; other names get an entry with nothing locked.
+
+    ``NAME@TIP`` (or ``NAME@TIP@BASE``) is one chain of a tree, e.g. ``baxter@left_gripper``:
+    the zoo entry's locks do not apply to it (every joint off the chain is locked).
+
+    Raises:
+        ConfigurationError: More than two ``@`` or an empty part.
+    """
+    parts = name.split("@")
+    if len(parts) > 3 or not all(parts):
+        raise ConfigurationError(f'Zoo robot "{name}": expected NAME, NAME@TIP or NAME@TIP@BASE')
+    if len(parts) > 1:
+        return ZooRobot(parts[0], tip=parts[1], base=parts[2] if len(parts) == 3 else None)
     for entry in ZOO:
         if entry.name == name:
             return entry
