@@ -23,6 +23,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "smnn_pin.studies.sweep",
     "smnn_pin.studies.zoo",
     "smnn_pin.rerun_cli",
+    "smnn_pin.robots_cli",
 )
 
 

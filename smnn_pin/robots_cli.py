@@ -1,0 +1,148 @@
+"""``smnn-pin robots [NAME ...] [--json]``: the robots ``--robot`` accepts, their tips, whether each loads.
+
+:func:`describe_robot` loads one robot as ``smnn-pin run --robot NAME`` does (with the default
+gripper locks) and says what it is: its joints and degrees of freedom, the tips of its tree (the
+links to pass to ``--tip``), and whether it loads, with the one-line reason when it does not,
+and whether the Case 2 friction rule fits the default RK4 step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any, Sequence
+
+import pinocchio as pin
+
+#: Words of link names that are sensors or mounts rather than a tool (a tip's representative avoids them).
+_SENSORS = ("camera", "range", "accel", "imu", "sensor", "laser", "sonar", "optical", "depth", "rgb", "_ft_")
+
+
+def tree_tips(model: pin.Model) -> list[str]:
+    """The tips of a model's tree, for ``--tip``: one link per branch end, tool-like names first.
+
+    A branch ends at a joint that no other joint hangs from, or at a joint that carries a
+    tool-like link (``tool``, ``tcp``, ``eef``, ``flange``, ``hand``, ``gripper``, ``tip``; not a
+    sensor's) even if fingers hang from it. Of the links on that joint (any gives the same chain)
+    the most tool-like name is shown, so a serial arm has one tip and a dual-arm robot one per
+    arm, finger and head. Listed by that preference, then the shorter chain first.
+    """
+    from .robot import _EE_PATTERNS
+
+    def rank(name: str) -> tuple[int, int]:
+        sensor = any(word in name.lower() for word in _SENSORS)
+        pattern = next((k for k, p in enumerate(_EE_PATTERNS) if p.search(name)), len(_EE_PATTERNS))
+        return (int(sensor), pattern)
+
+    links: dict[int, list[str]] = {}
+    for frame in model.frames:
+        if frame.type == pin.FrameType.BODY and frame.parentJoint > 0:
+            links.setdefault(frame.parentJoint, []).append(frame.name)
+    has_child = {model.parents[j] for j in range(1, model.njoints)}
+    best = {j: min(names, key=rank) for j, names in links.items()}
+    tool_like = {j for j, name in best.items() if rank(name)[0] == 0 and rank(name)[1] < len(_EE_PATTERNS)}
+    ends = [j for j in best if j not in has_child or j in tool_like]
+    ends.sort(key=lambda j: (rank(best[j]), len(model.supports[j]), j))
+    return [best[j] for j in ends]
+
+
+def describe_robot(name: str) -> dict[str, Any]:
+    """What ``--robot NAME`` is and whether it runs (see the module docstring)."""
+    from .exceptions import SmnnPinError
+    from .robot import _example_robot_data_model, example_robot_data_arms, load_robot, shipped_robots
+    from .scenario import Scenario, build, default_locked_joints
+
+    locks = default_locked_joints(name)
+    out: dict[str, Any] = {
+        "name": name,
+        "source": "shipped" if name in shipped_robots() else "example-robot-data",
+        "default_locks": list(locks),
+    }
+    try:
+        robot = load_robot(name, locked_joints=locks)
+        full = robot.full_model
+        out.update(loads=True, reason=None, dof=robot.nv, controlled=list(robot.joint_names))
+    except SmnnPinError as err:
+        out.update(loads=False, reason=str(err), dof=None, controlled=[])
+        if name in example_robot_data_arms():
+            from example_robot_data import robots_loader
+
+            full = _example_robot_data_model(robots_loader.ROBOTS[name])[0]
+        else:
+            from .robot import ROBOTS_DIR
+
+            full = pin.buildModelFromUrdf(str(ROBOTS_DIR / f"{name}.urdf"))
+    out["joints"] = full.njoints - 1
+    out["joint_names"] = [full.names[i] for i in range(1, full.njoints)]
+    out["full_dof"] = full.nv
+    out["tips"] = tree_tips(full)
+    out["case2"] = None
+    if out["loads"]:
+        try:
+            build(Scenario(robot=name, case=2, horizon=0.1))
+            out["case2"] = "yes"
+        except SmnnPinError as err:
+            out["case2"] = str(err)
+    return out
+
+
+def format_table(rows: Sequence[dict[str, Any]], max_tips: int = 3) -> str:
+    """A plain-text table of :func:`describe_robot` rows, then the reasons of the refusals."""
+    head = ("robot", "source", "joints", "DoF", "tips (--tip)", "loads")
+    lines = []
+    for r in rows:
+        tips = r["tips"][:max_tips]
+        more = len(r["tips"]) - len(tips)
+        tip_text = ", ".join(tips) + (f" (+{more})" if more > 0 else "")
+        loads = "yes" if r["loads"] else "no"
+        if r["loads"] and r["case2"] != "yes":
+            loads = "yes (case 1 only)"
+        dof = str(r["dof"]) if r["dof"] is not None else f"({r['full_dof']})"
+        lines.append((r["name"], r["source"], str(r["joints"]), dof, tip_text, loads))
+    widths = [max(len(h), *(len(line[k]) for line in lines)) for k, h in enumerate(head)]
+    fmt = "  ".join(f"{{:{w}}}" for w in widths)
+    text = [fmt.format(*head).rstrip(), fmt.format(*("-" * w for w in widths)).rstrip()]
+    text += [fmt.format(*line).rstrip() for line in lines]
+    notes = [f"{r['name']}: {r['reason']}" for r in rows if not r["loads"]]
+    notes += [f"{r['name']}: {r['case2']}" for r in rows if r["loads"] and r["case2"] != "yes"]
+    if notes:
+        text += ["", "Refused (one line each; DoF in parentheses: the URDF's):", *notes]
+    return "\n".join(text)
+
+
+def add_cli(subparsers: Any) -> None:
+    """Add ``robots`` to the ``smnn-pin`` subcommands."""
+    p = subparsers.add_parser(
+        "robots",
+        help="list the robots --robot accepts: joints, DoF, tips for --tip, whether each loads",
+        description="Load every robot --robot accepts (the URDFs shipped in robots/ and the fixed-base "
+        "example-robot-data models), as `smnn-pin run --robot NAME` does (grippers locked by default), "
+        "and list its joints, degrees of freedom, the tips of its tree (links for --tip) and whether it "
+        "loads; a refusal's reason follows the table. Robots loaded from a URDF path are not listed.",
+    )
+    p.add_argument("names", nargs="*", help="only these robots, with every tip and joint")
+    p.add_argument("--json", action="store_true", help="print the rows as JSON")
+    p.set_defaults(func=cmd_robots)
+
+
+def cmd_robots(args: argparse.Namespace) -> int:
+    """Print the table (or JSON); exit 0 (a robot that does not load is a row, not an error)."""
+    from .exceptions import RobotNotFoundError
+    from .robot import example_robot_data_arms, shipped_robots
+
+    valid = shipped_robots() + example_robot_data_arms()
+    for name in args.names:
+        if name not in valid:
+            raise RobotNotFoundError(name, valid)
+    rows = [describe_robot(n) for n in (args.names or valid)]
+    if args.json:
+        print(json.dumps(rows, indent=1))
+    elif args.names:
+        for r in rows:
+            print(format_table([r], max_tips=len(r["tips"])))
+            print(f"  joints: {', '.join(r['joint_names'])}")
+            if r["default_locks"]:
+                print(f"  locked by default: {', '.join(r['default_locks'])}")
+    else:
+        print(format_table(rows))
+    return 0
