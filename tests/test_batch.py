@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tolerances import assert_within_rounding
 
 from smnn_pin import batch as batch_mod
 from smnn_pin import kernels
@@ -55,11 +56,14 @@ def batched():
 
 
 def _assert_same_run(single, member):
+    """Bit for bit: same process, same engine (a single run is a lockstep batch of one)."""
     for name in single.arrays:
         a, b = getattr(single, name), getattr(member, name)
         assert a.shape == b.shape, name
-        np.testing.assert_allclose(b, a, rtol=0, atol=1e-12, err_msg=name)
-        assert np.array_equal(a, b, equal_nan=True), f"{name} is not bit-for-bit equal"
+        gap = np.nanmax(np.abs(a - b)) if a.size else 0.0
+        assert np.array_equal(a, b, equal_nan=True), (
+            f"{name} is not bit-for-bit equal (largest gap {gap:.3g})"
+        )
     assert sorted(single.logs) == sorted(member.logs)
     for name, arr in single.logs.items():
         assert np.array_equal(arr, member.logs[name], equal_nan=True), f"log {name}"
@@ -77,6 +81,7 @@ def test_metrics_equal_single_run_metrics(singles, batched):
     for single, member in zip(singles, batched):
         ref = compute_metrics(single)
         got = member.metrics
+        # the same function on the same bits (the arrays above are equal bit for bit)
         for key in ("rms_torque", "peak_torque", "chattering", "diverged", "divergence", "t_end", "events"):
             assert got[key] == ref[key], key
         assert got.get("eps_final") == ref.get("eps_final")
@@ -93,7 +98,8 @@ def test_diverging_members_are_flagged_and_the_others_finish(singles, batched):
             assert member.metrics["t_end"] < MEMBERS[i].horizon
         else:
             assert not member.diverged
-            assert member.result.t[-1] == pytest.approx(MEMBERS[i].horizon)
+            # t = k Ts: one rounding of the horizon
+            assert_within_rounding(member.result.t[-1], MEMBERS[i].horizon, n=2, scale=MEMBERS[i].horizon)
             assert np.isfinite(member.result.q).all()
 
 
@@ -129,7 +135,7 @@ scs = [Scenario(controller=c, seed=s, case=2, horizon=0.3, substep=5e-4, payload
        for c, s, m in (("smnn", 1, 1.0), ("ct", 0, 2.0), ("nn", 2, 1.0), ("smnn", 3, 0.5))]
 one = batch.simulate_batch(scs, record="full", threads=1)
 two = batch.simulate_batch(scs, record="full", threads=2)
-for a, b in zip(one, two):
+for a, b in zip(one, two):  # one process, the same kernels on 1 or 2 threads: bit for bit by design
     for name in a.result.arrays:
         assert np.array_equal(getattr(a.result, name), getattr(b.result, name)), name
 print("same")
@@ -151,7 +157,7 @@ def test_two_threads_give_the_same_numbers():
 
 def test_metrics_mode_gives_the_same_metrics(batched):
     light = simulate_batch(MEMBERS[:4], threads=1)
-    for full, member in zip(batched, light):
+    for full, member in zip(batched, light):  # the same run recorded two ways: the same bits
         assert member.result is None
         assert member.metrics["phases"] == full.metrics["phases"]
         assert member.metrics["rms_torque"] == full.metrics["rms_torque"]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tolerances import assert_within_rounding
 
 from smnn_pin import kernels
 from smnn_pin.batch import chunks_by_key, simulate_batch
@@ -48,6 +49,7 @@ def _assert_member_is_single(members: list[Scenario]) -> None:
     for sc, member in zip(members, batch):
         single = run(sc)
         got = member.result
+        # same process, same engine (a single run is a batch of one): bit for bit by design
         for name in ("tau_cmd", "tau", "q", "v", "e"):
             assert np.array_equal(getattr(single, name), getattr(got, name), equal_nan=True), (sc, name)
         assert sorted(single.logs) == sorted(got.logs)
@@ -168,7 +170,7 @@ def test_scaling_case_does_scale_and_freeze():
     controller, options = CONTROLLER_CASES["custom-scaling-antiwindup"]
     scales = [run(sc).logs["scale"] for sc in _members(controller, options)]
     assert all((s < 1.0).any() for s in scales[:2])  # the low limits scale some samples
-    assert all((s == 1.0).any() for s in scales)  # and leave others alone
+    assert all((s == 1.0).any() for s in scales)  # and leave others alone (1.0 is set, not computed)
 
 
 SENSOR_CASES = {
@@ -220,16 +222,22 @@ def test_continuous_joints_run_batched():
 
 
 def test_a_plant_batch_conserves_each_members_energy(two_link):
-    """Three free arms from three states, zero torque, one batch: E constant to 1e-8 relative each."""
+    """Three free arms from three states, zero torque, one batch: E constant to rounding, each.
+
+    RK4's own energy error at h = 0.1 ms over 2 s is about 1e-13 relative (measured; 6e-12 at
+    h = 0.2 ms, the h^4 scaling), below the rounding bound of 20000 steps of ABA over 2 joints
+    (n = 10 nv each): the tolerance is the rounding one. Euler, a wrong stage weight or a wrong
+    term in the dynamics drift by 1e-4 or more.
+    """
     plants = PlantBatch([Plant(two_link) for _ in range(3)])
     q = np.array([[0.3, 0.8], [-1.0, 0.2], [2.0, -1.5]])
     v = np.array([[0.0, 0.0], [1.0, -0.5], [0.0, 2.0]])
-    energy = [two_link.kinetic_energy(qi, vi) + two_link.potential_energy(qi) for qi, vi in zip(q, v)]
+    terms = [(two_link.kinetic_energy(qi, vi), two_link.potential_energy(qi)) for qi, vi in zip(q, v)]
     qt, vt = plants.advance(0.0, q, v, np.zeros((3, 2)), 20000, 1e-4)
     assert np.abs(qt - q).max() > 1.0
-    for qi, vi, e0 in zip(qt, vt, energy):
+    for qi, vi, (k0, p0) in zip(qt, vt, terms):
         e1 = two_link.kinetic_energy(qi, vi) + two_link.potential_energy(qi)
-        assert abs(e1 - e0) <= 1e-8 * abs(e0)
+        assert_within_rounding(e1, k0 + p0, n=20000 * 10 * 2, scale=abs(k0) + abs(p0), what="energy")
 
 
 def test_a_sweep_of_every_kind_of_controller_with_a_sensor_axis_runs_batched():
@@ -254,9 +262,14 @@ def test_a_sweep_of_every_kind_of_controller_with_a_sensor_axis_runs_batched():
 
 
 #: The paper's CT runs (10 s, Ts = 1 ms, h = 0.1 ms, phases 0-2-6-10 s) as computed by the code
-#: before the batch-first rewrite (commit 57a0fc1, on the machine of that change). Tolerance 1e-9
-#: relative, not bits: stored floats from another computation, and another machine's BLAS may
-#: round the mass-matrix products differently (CT is not chaotic, so a few ulps stay a few ulps).
+#: before the batch-first rewrite (commit 57a0fc1, on the machine of that change). Not bits: stored
+#: floats from another computation on another machine, so a rounding bound (tests/tolerances.py).
+#: CT is not chaotic: its error dynamics (e'' + 2 lam e' + lam^2 e = 0 up to the payload's model
+#: error) forget a perturbation within about 1 / lam, so rounding accumulates over 1 / (lam h) =
+#: 833 RK4 steps of 2-joint recursions (n = 10 nv each), not over all 1e5; then the RMS sums its
+#: samples. Errors round like q; torques like lam^2 |M| |q| (the gains) on top of their own size.
+#: (Coulomb friction's sign(v) flips differently only if an RK4 stage lands within rounding of
+#: v = 0.) Measured against today's run: 7e-15 in e, 2e-13 N m in tau.
 PAPER_CT = {
     (1, "sinusoid"): {
         "rms_error": [
@@ -316,12 +329,20 @@ PAPER_CT = {
 @pytest.mark.parametrize("key", sorted(PAPER_CT))
 def test_paper_ct_numbers_are_unchanged(key):
     case, reference = key
-    metrics = compute_metrics(run(Scenario(controller="ct", case=case, reference=reference)))
+    result = run(Scenario(controller="ct", case=case, reference=reference))
+    metrics = compute_metrics(result)
     want = PAPER_CT[key]
+    lam, h, nv = 12.0, 1e-4, 2
+    n = 10 * nv / (lam * h) + len(result.t)
+    q_scale = float(np.abs(result.q).max())
     for i, phase in enumerate(metrics["phases"]):
-        np.testing.assert_allclose(phase["rms_error"], want["rms_error"][i], rtol=1e-9, atol=0)
-        np.testing.assert_allclose(phase["max_abs_error"], want["max_abs_error"][i], rtol=1e-9, atol=0)
-    np.testing.assert_allclose(metrics["rms_torque"], want["rms_torque"], rtol=1e-9, atol=0)
+        assert_within_rounding(phase["rms_error"], want["rms_error"][i], n=n, scale=q_scale, what="rms e")
+        assert_within_rounding(
+            phase["max_abs_error"], want["max_abs_error"][i], n=n, scale=q_scale, what="max e"
+        )
+    # |M| <= M11 at q2 = 0: l^2 (m1 + 4 m2) = 14 kg m^2 with the 1 kg payload (m2 = 3.3 kg)
+    tau_scale = float(np.abs(result.tau).max()) + lam**2 * 14.0 * q_scale
+    assert_within_rounding(metrics["rms_torque"], want["rms_torque"], n=n, scale=tau_scale, what="rms tau")
 
 
 def test_chunks_by_key_keep_keys_apart_and_share_them_out():
@@ -352,4 +373,6 @@ def test_practical_study_records_are_the_single_runs_records():
         single = run_record(job)
         rec, single = (dict(r) for r in (rec, single))
         rec.pop("wall_time_s"), single.pop("wall_time_s")
-        np.testing.assert_equal(rec, single)  # NaN (windows past the horizon) equals NaN here
+        # same process, same engine (a single run is a batch of one): bit for bit by design;
+        # NaN (windows past the horizon) equals NaN here
+        np.testing.assert_equal(rec, single)
