@@ -60,10 +60,9 @@ def _assert_same_run(single, member):
     for name in single.arrays:
         a, b = getattr(single, name), getattr(member, name)
         assert a.shape == b.shape, name
-        gap = np.nanmax(np.abs(a - b)) if a.size else 0.0
-        assert np.array_equal(a, b, equal_nan=True), (
-            f"{name} is not bit-for-bit equal (largest gap {gap:.3g})"
-        )
+        if not np.array_equal(a, b, equal_nan=True):
+            gap = np.nanmax(np.abs(a - b))
+            raise AssertionError(f"{name} is not bit-for-bit equal (largest gap {gap:.3g})")
     assert sorted(single.logs) == sorted(member.logs)
     for name, arr in single.logs.items():
         assert np.array_equal(arr, member.logs[name], equal_nan=True), f"log {name}"
