@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from matplotlib.image import imread
+from tolerances import assert_within_rounding
 
 from smnn_pin.cli import main
 from smnn_pin.controllers import REGISTRY
@@ -133,18 +134,31 @@ def test_json_numbers_equal_the_saved_runs(demo):
             assert rec["diverged"] == ref["diverged"]
             for key in paper.METRICS:
                 got = rec["metrics"][key]
+                # the report's numbers come from the spawned workers, these from this process: the
+                # same functions on the same saved samples, so equal to a sum's rounding (n samples)
                 if key == "eps_final":
-                    assert got == ref[key], (st["name"], key)
+                    assert (got is None) == (ref[key] is None), (st["name"], key)
+                    if got is not None:
+                        assert_within_rounding(got, ref[key], n=1, scale=abs(ref[key]) or 1.0, what=key)
                 else:
                     got = np.array([np.nan if x is None else x for x in got])
-                    np.testing.assert_array_equal(got, ref[key], err_msg=f"{st['name']} {key}")
+                    want = np.asarray(ref[key], dtype=float)
+                    np.testing.assert_array_equal(
+                        np.isnan(got), np.isnan(want), err_msg=f"{st['name']} {key}"
+                    )
+                    finite = np.isfinite(want)
+                    if finite.any():
+                        n = round(HORIZON / 1e-3) + 1
+                        what = f"{st['name']} {key}"
+                        assert_within_rounding(got[finite], want[finite], n=n, scale=want[finite], what=what)
         # The summary over seeds is mean / min / max of the per-run numbers.
         for key in ("rms_e_0", "rms_e_1", "max_e_end", "rms_tau", "chattering"):
             vals = np.array([ref[key] for ref in again])
             for j in range(2):
                 cell = st["summary"][key][j]
                 assert cell["n"] == len(again)
-                np.testing.assert_allclose(cell["mean"], vals[:, j].mean(), rtol=1e-12)
+                # a mean of the seeds' numbers (n of them); min and max pick one: exact
+                assert_within_rounding(cell["mean"], vals[:, j].mean(), n=len(again), scale=vals[:, j])
                 assert (cell["min"], cell["max"]) == (vals[:, j].min(), vals[:, j].max())
             assert st["summary"]["rms_e_2"][0]["n"] == 0
 
@@ -156,10 +170,13 @@ def test_raw_npz_agrees_with_the_table(demo):
         for rec in st["runs"]:
             with np.load(out / rec["path"] / "trajectory.npz") as data:
                 t, e = data["t"], data["e"]
-            mask = t < 2.0 - 1e-9
-            np.testing.assert_allclose(rec["metrics"]["rms_e_0"], np.sqrt(np.mean(e[mask] ** 2, axis=0)))
+            mask = t < 2.0 - 1e-9  # sample times round; 1e-9 s is far below a sample
+            rms0 = np.sqrt(np.mean(e[mask] ** 2, axis=0))
+            # a mean of n squares, summed in whatever order each side chooses
+            assert_within_rounding(rec["metrics"]["rms_e_0"], rms0, n=int(mask.sum()), scale=rms0)
             metrics = json.loads((out / rec["path"] / "metrics.json").read_text())
-            np.testing.assert_allclose(rec["metrics"]["rms_e_0"], metrics["phases"][0]["rms_error"])
+            rms0 = metrics["phases"][0]["rms_error"]
+            assert_within_rounding(rec["metrics"]["rms_e_0"], rms0, n=int(mask.sum()), scale=rms0)
 
 
 def test_markdown_cells_equal_the_recomputed_numbers(demo):
