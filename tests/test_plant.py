@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from tolerances import assert_within_rounding
 
 from smnn_pin.exceptions import ConfigurationError, ShapeError
 from smnn_pin.plant import Disturbance, Friction, PayloadEvent, Plant, as_joint_vector
@@ -18,21 +19,25 @@ def energy(robot, q, v):
 
 
 def test_energy_conserved_two_link(two_link):
-    """No friction, zero torque, RK4 at h = 0.1 ms: |E(5 s) - E(0)| <= 1e-8 |E(0)|.
+    """No friction, zero torque, RK4 at h = 0.1 ms: E(t) = E(0) over 5 s, to rounding.
 
     Starts from a non-equilibrium pose so the arm swings through large angles
     (the point masses make E purely translational kinetic plus potential).
+    RK4's own energy error at this h is about 1e-13 relative (h^4), below the
+    rounding bound of 50000 steps of ABA over 2 joints (n = 10 nv each), so the
+    tolerance is that bound; a wrong stage or term drifts by 1e-4 or more.
     """
     plant = Plant(two_link)
     q0, v0 = np.array([0.3, 0.8]), np.zeros(2)
     e0 = energy(plant.robot, q0, v0)
+    terms = abs(plant.robot.kinetic_energy(q0, v0)) + abs(plant.robot.potential_energy(q0))
     q, v, swing, worst = q0, v0, 0.0, 0.0
     for k in range(50):  # 50 x 0.1 s = 5 s, checking along the way
         q, v = plant.advance(0.1 * k, q, v, np.zeros(2), 1000, H)
         worst = max(worst, abs(energy(plant.robot, q, v) - e0))
         swing = max(swing, np.abs(q - q0).max())
     assert swing > 1.0  # it really moved
-    assert worst <= 1e-8 * abs(e0)
+    assert_within_rounding(worst, 0.0, n=50000 * 10 * 2, scale=terms, what="energy drift")
 
 
 def test_energy_conserved_continuous_joints():
@@ -41,10 +46,12 @@ def test_energy_conserved_continuous_joints():
     plant = Plant(robot)
     q0, v0 = robot.coords_to_config(np.array([2.0, -1.0])), np.array([0.5, 0.0])
     e0 = energy(robot, q0, v0)
+    terms = abs(robot.kinetic_energy(q0, v0)) + abs(robot.potential_energy(q0))
     q, v = plant.advance(0.0, q0, v0, np.zeros(2), 20000, H)
     assert np.abs(robot.difference(q0, q)).max() > 0.5
-    np.testing.assert_allclose(q[0::2] ** 2 + q[1::2] ** 2, 1.0, atol=1e-12)
-    assert abs(energy(robot, q, v) - e0) <= 1e-8 * abs(e0)
+    # integrate() keeps each (cos, sin) pair on the circle at every step: a few roundings, not 20000
+    assert_within_rounding(q[0::2] ** 2 + q[1::2] ** 2, 1.0, n=4, scale=1.0)
+    assert_within_rounding(energy(robot, q, v), e0, n=20000 * 10 * 2, scale=terms, what="energy")
 
 
 def test_rk4_is_fourth_order(two_link):
@@ -68,8 +75,11 @@ def test_manifold_rk4_equals_rk4_on_angles():
     qr, vr = Plant(rev).advance(0.0, theta, v, tau, 5000, H)
     assert np.abs(qr - theta).max() > 1.0
     wrapped = np.angle(np.exp(1j * (cont.config_to_coords(qc) - qr)))
-    np.testing.assert_allclose(wrapped, 0.0, atol=1e-11)
-    np.testing.assert_allclose(vc, vr, atol=1e-11)
+    # two paths over 5000 RK4 steps of 2-joint recursions (n = 10 nv each), on the angles' and
+    # the velocities' scales
+    n = 5000 * 10 * 2
+    assert_within_rounding(wrapped, 0.0, n=n, scale=np.abs(qr).max(), what="angles")
+    assert_within_rounding(vc, vr, n=n, scale=np.abs(vr).max(), what="velocities")
 
 
 def test_advance_matches_generic_rk4(two_link):
@@ -89,8 +99,9 @@ def test_advance_matches_generic_rk4(two_link):
         k4 = f(x + H * k3)
         x = x + H / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     q1, v1 = plant.advance(0.0, q, v, tau, 100, H)
-    np.testing.assert_allclose(q1, x[:2], rtol=0, atol=1e-13)
-    np.testing.assert_allclose(v1, x[2:], rtol=0, atol=1e-12)
+    # 100 steps of 2-joint ABA (n = 10 nv each); a wrong stage weight is off by O(h^2) = 1e-8
+    assert_within_rounding(q1, x[:2], n=100 * 10 * 2, scale=np.abs(x[:2]).max(), what="q")
+    assert_within_rounding(v1, x[2:], n=100 * 10 * 2, scale=np.abs(x[2:]).max(), what="v")
 
 
 def test_viscous_friction_dissipates(two_link):
@@ -101,6 +112,7 @@ def test_viscous_friction_dissipates(two_link):
     for k in range(20):
         q, v = plant.advance(0.01 * k, q, v, np.zeros(2), 100, H)
         energies.append(energy(plant.robot, q, v))
+    # each 10 ms loses about q'^T F q' x 10 ms ~ 0.1 J: far above rounding
     assert np.all(np.diff(energies) < 0)
 
 
@@ -110,21 +122,27 @@ def test_acceleration_subtracts_friction_and_disturbance(two_link):
     plant = Plant(two_link, friction=friction, disturbance=dist)
     q, v, tau = np.array([0.1, 0.2]), np.array([0.4, -0.3]), np.array([20.0, 5.0])
     f = np.array([12.0 * 0.4 + 0.5, 3.0 * -0.3 - 0.5])
-    np.testing.assert_allclose(friction.torque(v), f, rtol=1e-15)
-    np.testing.assert_allclose(plant.acceleration(1.0, q, v, tau), two_link.aba(q, v, tau - f), rtol=1e-12)
+    assert_within_rounding(friction.torque(v), f, n=2, scale=f)  # a product and a sum
+    # ABA over 2 joints (n = 10 nv) on accelerations of size |M^-1 (tau - f - TL)| + |M^-1 nle|,
+    # amplified by cond(M)
+    cond = np.linalg.cond(two_link.mass_matrix(q))
+    want = two_link.aba(q, v, tau - f)
+    scale = np.abs(want).max() + np.abs(two_link.aba(q, v, np.zeros(2))).max()
+    assert_within_rounding(plant.acceleration(1.0, q, v, tau), want, n=10 * 2, scale=scale, cond=cond)
     tl = np.array([5.0, -2.0]) * np.sin(5.0 * 7.0)
-    np.testing.assert_allclose(
-        plant.acceleration(7.0, q, v, tau), two_link.aba(q, v, tau - f - tl), rtol=1e-12
-    )
+    want = two_link.aba(q, v, tau - f - tl)
+    scale = np.abs(want).max() + np.abs(two_link.aba(q, v, np.zeros(2))).max()
+    assert_within_rounding(plant.acceleration(7.0, q, v, tau), want, n=10 * 2, scale=scale, cond=cond)
     assert dist.torque(5.999) is None
-    np.testing.assert_allclose(dist.torque(6.0), np.array([5.0, -2.0]) * np.sin(30.0))
+    # sin of omega t: the argument's rounding (30 x eps) moves the sine by as much
+    assert_within_rounding(dist.torque(6.0), np.array([5.0, -2.0]) * np.sin(30.0), n=2, scale=5.0, cond=30.0)
 
 
 def test_paper_case2_friction():
     friction = Friction.paper_case2()
     np.testing.assert_array_equal(friction.viscous, [12.0, 12.0])
     np.testing.assert_array_equal(friction.coulomb, [0.5, 0.5])
-    np.testing.assert_array_equal(friction.torque(np.array([2.0, -1.0])), [24.5, -12.5])
+    np.testing.assert_array_equal(friction.torque(np.array([2.0, -1.0])), [24.5, -12.5])  # exact: halves
     np.testing.assert_array_equal(friction.torque(np.zeros(2)), [0.0, 0.0])
 
 
@@ -134,6 +152,7 @@ def test_disturbance_acts_from_t_on(two_link):
     plant, quiet = Plant(two_link, disturbance=dist), Plant(two_link)
     q, v, tau = np.array([0.3, 0.8]), np.zeros(2), np.zeros(2)
     before = plant.advance(0.0, q, v, tau, 500, H)
+    # same process, same operations (an inactive disturbance adds nothing): bit for bit
     np.testing.assert_array_equal(before[0], quiet.advance(0.0, q, v, tau, 500, H)[0])
     after = plant.advance(0.05, *before, tau, 500, H)
     quiet_after = quiet.advance(0.05, *before, tau, 500, H)
@@ -151,10 +170,10 @@ def test_payload_events_and_reset(two_link):
     q = np.zeros(2)
     assert plant.apply_events(1.999) == []
     assert plant.apply_events(2.0) == ["payload 1 kg at tip2"]
-    assert plant.robot.mass_matrix(q)[1, 1] == pytest.approx(3.3)
+    assert_within_rounding(plant.robot.mass_matrix(q)[1, 1], 3.3, n=4, scale=3.3)  # (2.3 + 1) kg x (1 m)^2
     assert plant.apply_events(3.0) == []
     assert plant.apply_events(5.0) == ["payload removed"]
-    assert plant.robot.mass_matrix(q)[1, 1] == pytest.approx(2.3)
+    assert_within_rounding(plant.robot.mass_matrix(q)[1, 1], 2.3, n=4, scale=3.3)
     plant.apply_events(3.0)
     plant.reset()
     assert plant.robot.payload is None
@@ -271,7 +290,7 @@ def test_plant_implements_the_contract(two_link):
         plant.step(t, tau, 1e-3)
         q, v = ref.advance(t, q, v, tau, 10, H)  # the stateless one-member advance
         qs, vs = plant.state()
-        assert np.array_equal(qs, q) and np.array_equal(vs, v)
+        assert np.array_equal(qs, q) and np.array_equal(vs, v)  # same process, same stepper: bits
     assert labels == ["payload 1 kg at tip2"]
     qs[:] = 0.0  # state() gives copies
     assert np.array_equal(plant.state()[0], q)
