@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from matplotlib.image import imread
+from tolerances import assert_within_rounding
 
 from smnn_pin import plots
 from smnn_pin.exceptions import ConfigurationError
@@ -87,7 +88,7 @@ def test_tracking_figure_is_the_papers_layout(ct_result):
     suptitle = fig.get_suptitle()
     for part in ("Fig. 5", "Computed torque", "Case 2 (friction)", "sinusoid", "seed 0", "Ts = 1 ms"):
         assert part in suptitle
-    # The response panels hold q_d, q_m and q; the error panel e; the data are the run's.
+    # The response panels hold q_d, q_m and q; the error panel e; the data are the run's (as given: bits).
     assert legend_labels(axes[0]) == ["$q_d$ (command)", "$q_m$ (reference model)", "$q$ (joint)"]
     np.testing.assert_array_equal(axes[2].get_lines()[2].get_ydata(), ct_result.q[:, 1])
     np.testing.assert_array_equal(axes[3].get_lines()[0].get_ydata(), ct_result.e[:, 1])
@@ -133,7 +134,7 @@ def test_wrong_joint_names_and_units_are_refused(ct_result):
 def test_diagnostics_ct_is_torque_only(ct_result):
     fig = plots.diagnostics_figure(ct_result)
     assert [ax.get_title() for ax in fig.axes] == ["applied torque at joint 1", "applied torque at joint 2"]
-    raw = fig.axes[1].get_lines()[0]
+    raw = fig.axes[1].get_lines()[0]  # the raw torque, plotted as given: bits
     np.testing.assert_array_equal(raw.get_ydata(), ct_result.tau[:, 1])
 
 
@@ -144,6 +145,7 @@ def test_diagnostics_smnn_has_s_eps_norms_torque(smnn_result):
     assert titles[1].startswith("adaptive bound")
     assert titles[2].startswith("NN parameter norms")
     assert titles[3:] == ["applied torque at joint 1", "applied torque at joint 2"]
+    # plotted as given: the same bits
     np.testing.assert_array_equal(fig.axes[0].get_lines()[1].get_ydata(), smnn_result.logs["S"][:, 1])
     np.testing.assert_array_equal(fig.axes[1].get_lines()[0].get_ydata(), smnn_result.logs["eps"])
     assert legend_labels(fig.axes[2]) == ["||W||", "||V||", "||m||", "||s||"]
@@ -154,9 +156,10 @@ def test_diagnostics_smnn_has_s_eps_norms_torque(smnn_result):
 def test_moving_average():
     x = np.column_stack([np.full(50, 3.0), np.arange(50.0)])
     y = plots.moving_average(x, 5)
-    np.testing.assert_allclose(y[:, 0], 3.0)
-    np.testing.assert_allclose(y[2:-2, 1], x[2:-2, 1])  # linear data: centred average is exact inside
-    np.testing.assert_array_equal(plots.moving_average(x, 1), x)
+    # sums of 5 samples then a division: exact in exact arithmetic (constant; linear data inside)
+    assert_within_rounding(y[:, 0], 3.0, n=5, scale=3.0)
+    assert_within_rounding(y[2:-2, 1], x[2:-2, 1], n=5, scale=x[:, 1])
+    np.testing.assert_array_equal(plots.moving_average(x, 1), x)  # window 1: a copy
 
 
 @pytest.mark.parametrize("kind", ["tracking", "diagnostics"])

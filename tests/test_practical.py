@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tolerances import assert_at_most, assert_within_rounding
 
 from smnn_pin.cli import build_parser, scenario_from_args
 from smnn_pin.controllers import PRESETS, make_controller
@@ -33,12 +34,14 @@ LITERAL_TAU_299 = {
     "smnn": [346.41825763910043, 138.16914031380244],
     "nn": [479.46751693248086, 202.10650024539524],
 }
-#: Tolerance on the stored torques, relative to the largest torque of the run. The open loop is not
-#: chaotic (300 samples of a stable adaptation), so BLAS kernels that round differently (numpy's OpenBLAS
-#: picks them per CPU: Haswell, SkylakeX, Sandybridge, ...) move the torques by ~1 ulp, 3e-16 measured.
-#: 1e-9 leaves that six orders of room and still fails for any change of the law (a changed gain,
-#: term or update order moves the torques by > 1e-6).
-LITERAL_RTOL = 1e-9
+#: Tolerance on the stored torques: a rounding bound (tests/tolerances.py) on the largest torque of
+#: the run. The open loop is not chaotic (300 samples of a stable adaptation), so BLAS kernels that
+#: round differently (numpy's OpenBLAS picks them per CPU: Haswell, SkylakeX, Sandybridge, ...) move
+#: the torques by ~1 ulp, 3e-16 measured. Rounding accumulates over the 300 samples, each the
+#: network's sums over its inputs, k = 20 hidden units and outputs plus the torque map's recursions
+#: over nv = 2 (n = 10 (2 + 20 + 2 + 2) each): 1.7e-8 relative with the margin. A changed gain, term
+#: or update order moves the torques by > 1e-6 (test_stored_torques_are_not_trivially_close).
+LITERAL_N = 300 * 10 * (2 + 20 + 2 + 2)
 
 
 def _literal_torques(name: str) -> np.ndarray:
@@ -48,8 +51,7 @@ def _literal_torques(name: str) -> np.ndarray:
 
 def _assert_close_to_stored(tau: np.ndarray, stored: np.ndarray) -> None:
     assert tau.shape == stored.shape
-    scale = np.abs(stored).max()
-    np.testing.assert_allclose(tau, stored, rtol=0.0, atol=LITERAL_RTOL * scale)
+    assert_within_rounding(tau, stored, n=LITERAL_N, scale=np.abs(stored).max(), what="open-loop torques")
 
 
 LIMIT = 250.0
@@ -80,7 +82,7 @@ def _open_loop_taus(controller: str, robot, **options) -> np.ndarray:
 def test_literal_controllers_are_what_they_were(two_link, name):
     tau = _open_loop_taus(name, two_link)
     _assert_close_to_stored(tau, _literal_torques(name))
-    np.testing.assert_allclose(tau[299], LITERAL_TAU_299[name], rtol=LITERAL_RTOL)
+    assert_within_rounding(tau[299], LITERAL_TAU_299[name], n=LITERAL_N, scale=np.abs(tau).max())
 
 
 def test_stored_torques_are_not_trivially_close():
@@ -95,7 +97,8 @@ def test_stored_torques_are_not_trivially_close():
 
 
 def test_practical_class_with_every_option_off_is_the_literal_law(two_link):
-    # Same process, so bit for bit: the practical class with every option off is the literal law.
+    # Same process, so bit for bit: the practical class with every option off is the literal law
+    # (an option that is off adds no operation, or only exact ones: x * 1.0, x + 0.0).
     np.testing.assert_array_equal(_open_loop_taus("smnn:custom", two_link), _open_loop_taus("smnn", two_link))
     # The plant clips at 250 N m; smnn:custom's limit is set apart (off), as the literal law knows none.
     off = {"smnn": {}, "smnn:custom": {"torque_limit": None}}
@@ -124,23 +127,26 @@ def _sample(nv: int = 2) -> RefSample:
 def test_boundary_layers(two_link):
     s = np.array([0.002, -3.0])
     adaptive = PracticalSMNN(two_link, boundary="adaptive", gain=200.0, eps0=100.0)
-    np.testing.assert_array_equal(adaptive.robust_term(s[None])[0], [0.4, -100.0])
-    assert adaptive.layer_width()[0] == 0.5
+    # eps S / phi inside the layer (a product and a quotient), eps sign(S) outside (exact)
+    assert_within_rounding(adaptive.robust_term(s[None])[0], [0.4, -100.0], n=3, scale=100.0)
+    assert adaptive.layer_width()[0] == 0.5  # 100 / 200: exact
     fixed = PracticalSMNN(two_link, boundary="fixed", phi=0.01, eps0=50.0)
-    np.testing.assert_allclose(fixed.robust_term(s[None])[0], [10.0, -50.0])
+    assert_within_rounding(fixed.robust_term(s[None])[0], [10.0, -50.0], n=3, scale=50.0)
     sign = PracticalSMNN(two_link, eps0=7.0)
-    np.testing.assert_array_equal(sign.robust_term(s[None])[0], [7.0, -7.0])
+    np.testing.assert_array_equal(sign.robust_term(s[None])[0], [7.0, -7.0])  # eps sign(S): exact
 
 
 def test_eps_laws(two_link):
     s = np.array([0.3, -0.9])
     dz = PracticalSMNN(two_link, boundary="adaptive", gain=200.0, eps_law="deadzone", eps0=100.0)
-    assert dz.eps_rate(s[None])[0] == pytest.approx(48.0 * 0.4)  # only |S_2| - phi = 0.9 - 0.5 counts
-    assert dz.eps_rate(np.array([[0.49, -0.5]]))[0] == 0.0  # inside the layer: no growth
+    # eta_5 times a sum of |S| (less phi, less the leak): a few roundings of 48 x 1.2
+    rate = dict(n=4, scale=48.0 * 1.2)
+    assert_within_rounding(dz.eps_rate(s[None])[0], 48.0 * 0.4, **rate)  # only |S_2| - phi = 0.9 - 0.5 counts
+    assert dz.eps_rate(np.array([[0.49, -0.5]]))[0] == 0.0  # inside the layer: no growth (clipped at 0)
     leaky = PracticalSMNN(two_link, sigma=0.5, eps0=10.0)
-    assert leaky.eps_rate(s[None])[0] == pytest.approx(48.0 * 1.2 - 5.0)
+    assert_within_rounding(leaky.eps_rate(s[None])[0], 48.0 * 1.2 - 5.0, **rate)
     paper = PracticalSMNN(two_link)
-    assert paper.eps_rate(s[None])[0] == pytest.approx(48.0 * 1.2)
+    assert_within_rounding(paper.eps_rate(s[None])[0], 48.0 * 1.2, **rate)
 
 
 def test_eps_projection_onto_the_bound(two_link):
@@ -148,7 +154,7 @@ def test_eps_projection_onto_the_bound(two_link):
     ref = RefSample(np.ones(2), np.ones(2), np.ones(2), np.zeros(2))
     for k in range(3):
         one(ctrl, k * 1e-3, np.zeros(2), np.zeros(2), ref)
-    assert ctrl.eps == 1.0
+    assert ctrl.eps == 1.0  # projected onto eps_max: set, not computed
 
 
 def scale1(ctrl, tau):
@@ -160,12 +166,13 @@ def scale1(ctrl, tau):
 def test_whole_vector_scaling_keeps_the_direction(two_link):
     ctrl = PracticalSMNN(two_link, torque_limit=[250.0, 100.0])
     tau, c = scale1(ctrl, np.array([500.0, -150.0]))
-    assert c == 0.5
-    np.testing.assert_allclose(tau, [250.0, -75.0])
+    assert c == 0.5  # 250 / 500: exact
+    assert_within_rounding(tau, [250.0, -75.0], n=2, scale=500.0)
     tau2, c2 = scale1(ctrl, np.array([100.0, -200.0]))
-    assert c2 == 0.5 and np.max(np.abs(tau2) / [250.0, 100.0]) == pytest.approx(1.0)
+    assert c2 == 0.5
+    assert_within_rounding(np.max(np.abs(tau2) / [250.0, 100.0]), 1.0, n=3, scale=1.0)  # on the limit
     same, one = scale1(ctrl, np.array([10.0, 10.0]))
-    assert one == 1.0 and same.tolist() == [10.0, 10.0]
+    assert one == 1.0 and same.tolist() == [10.0, 10.0]  # under the limit: untouched
 
 
 @pytest.mark.parametrize("anti_windup", [True, False])
@@ -175,7 +182,8 @@ def test_anti_windup_freezes_integral_and_laws_while_scaled(two_link, anti_windu
     ref = RefSample(np.ones(2), np.ones(2), np.ones(2), np.zeros(2))
     for k in range(5):
         tau = one(ctrl, k * 1e-3, np.zeros(2), np.zeros(2), ref)
-        assert np.max(np.abs(tau)) == pytest.approx(1e-3)
+        # scaled onto the limit: tau x limit / |tau|, two roundings
+        assert_within_rounding(np.max(np.abs(tau)), 1e-3, n=2, scale=1e-3)
     frozen = bool(np.array_equal(ctrl.net.W, w0) and ctrl.eps[0] == eps0[0] and not ctrl.int_e.any())
     assert frozen is anti_windup
     assert ctrl.frozen_samples == (4 if anti_windup else 0)
@@ -187,7 +195,8 @@ def test_velocity_low_pass_in_the_controller(two_link):
     one(ctrl, 0.0, np.zeros(2), np.zeros(2), ref)
     one(ctrl, 1e-3, np.zeros(2), np.array([1.0, 0.0]), ref)
     alpha = 1 - np.exp(-2 * np.pi * 20.0 * 1e-3)
-    np.testing.assert_allclose(ctrl._last_s[0], [-alpha, 0.0], rtol=1e-12)  # S = e' + ... with e' = -v_f
+    # S = e' + ... with e' = -v_f; alpha from an exp() (libm may differ by an ulp), relative to 1
+    assert_within_rounding(ctrl._last_s[0], [-alpha, 0.0], n=4, scale=1.0)
 
 
 @pytest.mark.parametrize(
@@ -231,6 +240,8 @@ def test_preset_registry_config_and_cli(two_link):
 
 
 # --------------------------------------------------------------------------- issue 7's targets
+# The bounds below are issue 7's requirements on the controller (modelling claims), not tolerances;
+# the torque limit is met up to the scaling's two roundings.
 def _jobs() -> list[Job]:
     out = []
     for cond in ("exact", *PROBES):
@@ -287,8 +298,9 @@ def test_target1_accuracy(targets):
 
 def test_target2_torque(targets):
     for key, rec in _practical(targets).items():
-        assert max(rec["peak_tau_cmd"]) <= LIMIT + 1e-9, (key, rec["peak_tau_cmd"])  # commanded, from t = 0
-        assert max(rec["peak_tau"]) <= LIMIT + 1e-9, key
+        # commanded, from t = 0
+        assert_at_most(max(rec["peak_tau_cmd"]), LIMIT, n=2, scale=LIMIT, what=f"{key} commanded")
+        assert_at_most(max(rec["peak_tau"]), LIMIT, n=2, scale=LIMIT, what=f"{key} applied")
         ct = _ct(targets, key)
         ratio = np.array(rec["rms_tau"]) / np.array(ct["rms_tau"])
         assert np.all(ratio <= 1.15), (key, rec["rms_tau"], ct["rms_tau"])
@@ -314,4 +326,4 @@ def test_target4_eps_bounded(targets):
 def test_target5_no_run_loses_the_arm(targets):
     for key, rec in _practical(targets).items():
         assert not rec["lost"] and not rec["diverged"], (key, rec["max_e"])
-        assert rec["t_end"] == pytest.approx(10.0)
+        assert_within_rounding(rec["t_end"], 10.0, n=2, scale=10.0)  # t = k Ts
