@@ -22,6 +22,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "smnn_pin.viz_cli",
     "smnn_pin.studies.sweep",
     "smnn_pin.studies.zoo",
+    "smnn_pin.studies.tune",
     "smnn_pin.rerun_cli",
     "smnn_pin.robots_cli",
 )
@@ -55,7 +56,17 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
         default="two_link_wai2003",
         help="URDF path, a robots/ name or an example-robot-data name (default: the paper's arm)",
     )
-    p.add_argument("--controller", default="ct", help="controller name: ct, pd, smnn, nn, ... (default: ct)")
+    p.add_argument(
+        "--controller",
+        default=None,
+        help="controller name: ct, pd, smnn, nn, ... (default: the --gains file's, else ct)",
+    )
+    p.add_argument(
+        "--gains",
+        metavar="FILE.toml",
+        default=None,
+        help="gains of the controller from a gains.toml (smnn-pin tune writes one); flags override them",
+    )
     p.add_argument(
         "--preset",
         default=None,
@@ -232,15 +243,35 @@ def controller_options(args: argparse.Namespace) -> dict[str, Any]:
     return options
 
 
+def gains_from_args(args: argparse.Namespace) -> tuple[str, dict[str, Any]] | None:
+    """(controller, options) of the ``--gains`` file, or None without one."""
+    if getattr(args, "gains", None) is None:
+        return None
+    from .controllers.gains import gains_to_options, read_gains
+
+    controller, gains = read_gains(args.gains)
+    return controller, gains_to_options(controller, gains)
+
+
 def scenario_from_args(args: argparse.Namespace) -> Any:
     """A :class:`~smnn_pin.scenario.Scenario` from the parsed flags."""
     from .scenario import Scenario
 
     plant, mujoco = plant_from_args(args)
+    controller = args.controller if getattr(args, "preset", None) is None else f"smnn:{args.preset}"
+    options = controller_options(args)
+    from_file = gains_from_args(args)
+    if from_file is not None:
+        controller = controller or from_file[0]
+        if controller != from_file[0]:
+            raise ConfigurationError(
+                f'The gains file {args.gains} is for controller "{from_file[0]}", not "{controller}"'
+            )
+        options = {**from_file[1], **options}
     return Scenario(
         robot=args.robot,
-        controller=args.controller if getattr(args, "preset", None) is None else f"smnn:{args.preset}",
-        controller_options=controller_options(args),
+        controller=controller or "ct",
+        controller_options=options,
         reference=motion_from_args(args),
         case=args.case,
         horizon=args.horizon,

@@ -142,6 +142,11 @@ class ControlLoopBatch:
         divergence_limit: As in :func:`simulate`.
         full: Record q, v and the commanded torque too (else e, tau and ``log_names``).
         log_names: Controller logs to record (None: all).
+        monitor: None, or a callable ``monitor(k, e_log, active) -> {member: reason}`` with a
+            ``samples`` attribute (sample indices): at each of those samples, before the
+            controller acts, it sees the errors recorded so far (rows < k) and the running
+            members, and the members it names stop there with ``divergence = reason`` (early
+            stopping, e.g. a tuner's pruning). Needs ``full=False`` (e is then recorded live).
 
     After a run: ``e_log``, ``tau_log`` (N+1, B, nv), with ``full`` also ``q_log``,
     ``v_log``, ``cmd_log``; ``logs`` (name -> (N+1, B, ...)), ``log_members``
@@ -164,7 +169,11 @@ class ControlLoopBatch:
         divergence_limit: float = 1e3,
         full: bool = True,
         log_names: Collection[str] | None = None,
+        monitor: Any = None,
     ):
+        if monitor is not None and full:
+            raise ConfigurationError("A monitor reads the live error record: it needs full=False")
+        self.monitor = monitor
         self.all_groups = [(c, np.asarray(ids)) for c, ids in groups]
         self.groups = list(self.all_groups)
         self.sensor = sensor
@@ -306,6 +315,18 @@ class ControlLoopBatch:
         self._drop(bad)
         return bad
 
+    def _stop_monitored(self, k: int) -> np.ndarray | None:
+        """Ask the monitor at sample ``k``; drop the members it names (their mask, or None)."""
+        stops = self.monitor(k, self.e_log, self.active.copy())
+        dead = np.isin(self.active, [int(b) for b in stops])
+        if not dead.any():
+            return None
+        for b in self.active[dead]:
+            self.divergence[b] = str(stops[int(b)])
+            self.last[b], self.k_fail[b] = k - 1, k
+        self._drop(dead)
+        return dead
+
     # ------------------------------------------------------------------ sample
     def sampler(self) -> Callable[[int, float, np.ndarray, np.ndarray, float], np.ndarray | None]:
         """``sample(k, t, q, v, sq) -> tau``: the controller side of sample k, after :meth:`reset`.
@@ -327,6 +348,7 @@ class ControlLoopBatch:
         sensor, nv, B = self.sensor, self.nv, self.B
         vdot, subtract, clip = np.vdot, np.subtract, np.clip
         limited = self.tlim_all is not None
+        checks = sorted(int(k) for k in self.monitor.samples) if self.monitor is not None else []
 
         def sample(k: int, t: float, q: np.ndarray, v: np.ndarray, sq: float) -> np.ndarray | None:
             if t >= self._next_event - 1e-12:
@@ -339,6 +361,14 @@ class ControlLoopBatch:
                     if not self.active.size:
                         return None
                     q, v = q[~bad], v[~bad]
+            if checks and k >= checks[0]:
+                while checks and checks[0] <= k:
+                    checks.pop(0)
+                dead = self._stop_monitored(k)
+                if dead is not None:
+                    if not self.active.size:
+                        return None
+                    q, v = q[~dead], v[~dead]
             act, rows = self.active, self.rows
             every = act.size == B  # nobody has diverged: the records' rows are a slice
             ref = samples[k] if samples is not None else self._sample(k)
@@ -450,6 +480,7 @@ class Lockstep:
         divergence_limit: float = 1e3,
         full: bool = True,
         log_names: Collection[str] | None = None,
+        monitor: Any = None,
     ) -> Lockstep:
         """The loop of ``plants`` and a :class:`ControlLoopBatch` made of the other arguments.
 
@@ -468,6 +499,7 @@ class Lockstep:
             divergence_limit=divergence_limit,
             full=full,
             log_names=log_names,
+            monitor=monitor,
         )
         return cls(plants, side, n_sub, h, q0, v0)
 

@@ -61,6 +61,7 @@ def simulate_batch(
     divergence_limit: float = 1e3,
     robots: RobotCache | None = None,
     robustness: bool = False,
+    monitor: Any = None,
 ) -> list[MemberResult]:
     """Run scenarios in lockstep; each member gives the numbers of its single run.
 
@@ -78,6 +79,9 @@ def simulate_batch(
         robustness: Also run each member's twin (its payload mass times 1 + 1e-9) in this
             batch and set each result's ``robustness``
             (:mod:`~smnn_pin.batch.robustness`); the twins' own results are not returned.
+        monitor: Early stopping (``record="metrics"`` only): see
+            :class:`~smnn_pin.simulate.ControlLoopBatch`; it sees the members (not the twins), and a
+            member it stops takes its twin with it.
 
     Returns:
         One :class:`MemberResult` per member, in order.
@@ -99,11 +103,15 @@ def simulate_batch(
         reason = unbatchable_reason(built.scenario, built)
         if reason is not None:
             raise ConfigurationError(f"Scenario cannot be batched: {reason}")
+    if monitor is not None and record != "metrics":
+        raise ConfigurationError('A monitor needs record="metrics"')
     if not robustness:
-        return _run(builts, int(threads), float(divergence_limit), record)
+        return _run(builts, int(threads), float(divergence_limit), record, monitor)
     twins = [payload_twin(b) for b in builts]
     extra = [robots.build(tw) for tw in twins if tw is not None]
-    results = _run([*builts, *extra], int(threads), float(divergence_limit), record)
+    twin_of = [b for b, tw in enumerate(twins) if tw is not None]
+    watch = None if monitor is None else _WithTwins(monitor, len(builts), twin_of)
+    results = _run([*builts, *extra], int(threads), float(divergence_limit), record, watch)
     own, rest = results[: len(builts)], iter(results[len(builts) :])
     for res, built, twin in zip(own, builts, twins):
         found = payload_event(built)
@@ -114,7 +122,23 @@ def simulate_batch(
     return own
 
 
-def _run(builts: Sequence[Built], threads: int, limit: float, record: str) -> list[MemberResult]:
+class _WithTwins:
+    """A monitor of the members only: the twins (after them in the batch) stop with their member."""
+
+    def __init__(self, monitor: Any, n: int, twin_of: Sequence[int]):
+        self.monitor, self.n = monitor, n
+        self.samples = monitor.samples
+        self.twin = {b: n + i for i, b in enumerate(twin_of)}
+
+    def __call__(self, k: int, e_log: np.ndarray, active: np.ndarray) -> dict[int, str]:
+        stops = dict(self.monitor(k, e_log[:, : self.n], active[active < self.n]))
+        stops.update({self.twin[b]: why for b, why in stops.items() if b in self.twin})
+        return stops
+
+
+def _run(
+    builts: Sequence[Built], threads: int, limit: float, record: str, monitor: Any = None
+) -> list[MemberResult]:
     sc0 = builts[0].scenario
     times = {(float(b.scenario.horizon), float(b.scenario.ts), float(b.scenario.substep)) for b in builts}
     if len(times) > 1:
@@ -172,6 +196,7 @@ def _run(builts: Sequence[Built], threads: int, limit: float, record: str) -> li
         divergence_limit=limit,
         full=record == "full",
         log_names=None if record == "full" else ("eps",),
+        monitor=monitor,
     ).run()
     out = []
     for b, built in enumerate(builts):

@@ -11,6 +11,7 @@ from ..dynamics import BatchModel
 from ..references import RefSample
 from ..robot import Robot
 from .base import Controller
+from .gains import Gain
 
 
 def computed_torque(
@@ -58,6 +59,7 @@ class ComputedTorque(Controller):
     """
 
     name = "ct"
+    search_space = (Gain("lam", 1.0, 100.0, doc="bandwidth lam [1/s] (all joints)"),)
     member_arrays = ("_kd", "_kp")
 
     def __init__(self, robot: Robot, lam: Any = 12.0):

@@ -80,6 +80,7 @@ from ..references import RefSample
 from ..robot import Robot
 from ..sensors import LowPass
 from .computed_torque import computed_torque
+from .gains import Gain
 from .smnn import SMNN
 
 BOUNDARIES = ("sign", "fixed", "adaptive")
@@ -476,6 +477,21 @@ class PracticalPreset(PracticalSMNN):
 
     name = "smnn:practical"
     preset = "practical"
+    search_space = (
+        *SMNN.search_space,
+        Gain("eps_max", 1.0, 3000.0, doc="bound of the robust gain eps [N m]"),
+        Gain(
+            "eps0_ratio",
+            0.01,
+            0.9,
+            option="eps0",
+            scale_by="eps_max",
+            valid=(0.0, 0.999),
+            doc="eps's initial value as a fraction of eps_max",
+        ),
+        Gain("gain", 10.0, 3000.0, doc="adaptive boundary layer g [1/s] (phi = eps / g)"),
+        Gain("fallback_s", 0.1, 10.0, doc="|S| above which the fallback drives [rad/s]"),
+    )
 
     def __init__(self, robot: Robot, **options: Any):
         super().__init__(robot, **{**PRESETS[self.preset], **options})

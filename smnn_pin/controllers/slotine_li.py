@@ -104,6 +104,7 @@ from ..exceptions import ConfigurationError, ShapeError
 from ..references import RefSample
 from ..robot import Robot
 from .base import Controller
+from .gains import Gain
 
 PROJECTIONS = (None, "mass", "physical")
 GAMMA_SCALINGS = ("inertial", "none")
@@ -280,6 +281,10 @@ class SlotineLi(Controller):
     """
 
     name = "slotine-li"
+    search_space = (
+        Gain("lam", 1.0, 100.0, doc="bandwidth lam [1/s] (all joints)"),
+        Gain("gamma", 0.01, 1000.0, doc="adaptation gain Gamma's scale"),
+    )
     member_arrays = ("_lam", "_kd", "_gamma")
     state_arrays = ("a_hat", "_pending", "_last_s")
 

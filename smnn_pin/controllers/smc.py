@@ -47,6 +47,7 @@ from ..references import RefSample
 from ..robot import Robot
 from .base import Controller
 from .computed_torque import computed_torque
+from .gains import Gain
 
 #: Default relay authority kappa [rad/s^2] (K = kappa diag(Mbar(q_home))) and layer width phi [rad/s].
 DEFAULT_KAPPA = 20.0
@@ -70,6 +71,11 @@ class SlidingMode(Controller):
     """
 
     name = "smc"
+    search_space = (
+        Gain("lam", 1.0, 100.0, doc="bandwidth lam [1/s] (all joints)"),
+        Gain("kappa", 1.0, 1000.0, doc="robust gain per unit inertia kappa [rad/s^2]"),
+        Gain("phi", 0.01, 10.0, doc="boundary-layer width phi [rad/s]"),
+    )
     member_arrays = ("_kd", "_kp", "_k", "_phi")
     state_arrays = ("int_e", "_pending", "_last_s")
 

@@ -57,6 +57,7 @@ from ..exceptions import ConfigurationError, ShapeError
 from ..references import RefSample
 from ..robot import Robot
 from .base import Controller
+from .gains import Gain
 from .rbf import RBFEval, RBFNetwork, evaluate
 
 #: The paper's gains (Eq. 31): lam, eta1..eta5.
@@ -131,6 +132,22 @@ class SMNN(Controller):
 
     name = "smnn"
     uses_seed = True
+    search_space: tuple[Gain, ...] = (
+        Gain("lam", 1.0, 100.0, doc="bandwidth lam [1/s] (all joints)"),
+        *(
+            Gain(
+                f"eta{i + 1}",
+                0.1,
+                1000.0,
+                option="eta",
+                index=i,
+                base=PAPER_ETA,
+                doc=f"learning rate eta{i + 1}",
+            )
+            for i in range(5)
+        ),
+        Gain("hidden", 3, 30, log=False, integer=True, valid=(1, 1000), doc="hidden neurons"),
+    )
     #: Whether the robust term Us = eps sgn(S) is used (False for the NN-only ablation).
     robust = True
     member_arrays: tuple[str, ...] = ("_kd", "_kp", "_eta", "_seed", "_eps0", "_s_min")

@@ -38,14 +38,15 @@ AXIS_FLAGS = {
 
 def sweep_from_args(args: argparse.Namespace) -> Sweep:
     """The sweep described by parsed ``smnn-pin sweep`` flags."""
-    from ...cli import scenario_from_args
+    from ...cli import gains_from_args, scenario_from_args
 
     axes: dict[str, list[Any]] = {}
     for flag, axis in AXIS_FLAGS.items():
         text = getattr(args, flag.lstrip("-").replace("-", "_"))
         if text is not None:
             axes[axis] = parse_values(axis, text)
-    values = axes.get("controller", ["ct"])
+    from_file = gains_from_args(args)
+    values = axes.get("controller", [from_file[0] if from_file else "ct"])
     base_args = argparse.Namespace(**vars(args))
     base_args.controller = values[0]
     base_args.case = axes.get("case", [1])[0]

@@ -24,6 +24,7 @@ scenario) and an ``error`` column (empty when the run ran).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -34,7 +35,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 from ...exceptions import ConfigurationError, OptionalDependencyError, SmnnPinError
 from ..interrupts import as_interrupted, shielded, sigterm_raises, worker_pool
@@ -148,6 +149,37 @@ class LocalExecutor:
         self.threads = (1 if self.workers > 1 else cores) if threads is None else int(threads)
         if self.threads < 1:
             raise ConfigurationError(f"threads must be >= 1, got {threads}")
+        self._pool: Any = None
+
+    @contextlib.contextmanager
+    def session(self) -> Iterator[None]:
+        """Keep one worker pool for every :meth:`run` and :meth:`map` inside the block.
+
+        For callers that run many small rounds (a tuner): the workers start once (and
+        keep their robot caches), and a signal never falls in a worker start-up.
+        """
+        if self.workers == 1 or self._pool is not None:
+            yield
+            return
+        with self._omp_passive(), worker_pool(self.workers) as pool:
+            self._pool = pool
+            try:
+                yield
+            finally:
+                self._pool = None
+
+    @contextlib.contextmanager
+    def _omp_passive(self) -> Iterator[None]:
+        # libgomp reads OMP_WAIT_POLICY when a worker imports Pinocchio: with threaded batches,
+        # passive waiting keeps idle OpenMP threads from spinning against the other workers.
+        saved = os.environ.get("OMP_WAIT_POLICY")
+        if self.threads > 1 and saved is None:
+            os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
+        try:
+            yield
+        finally:
+            if saved is None:
+                os.environ.pop("OMP_WAIT_POLICY", None)
 
     @property
     def slots(self) -> int:
@@ -167,31 +199,28 @@ class LocalExecutor:
                 feeder.done(task, seconds)
                 on_done(task, rows)
             return
-        # libgomp reads OMP_WAIT_POLICY when a worker imports Pinocchio: with threaded batches,
-        # passive waiting keeps idle OpenMP threads from spinning against the other workers.
-        saved = os.environ.get("OMP_WAIT_POLICY")
-        if self.threads > 1 and saved is None:
-            os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
+        if self._pool is not None:
+            self._drive(self._pool, feeder, on_done)
+            return
+        with self._omp_passive(), worker_pool(self.workers) as pool:
+            self._drive(pool, feeder, on_done)
+
+    def _drive(self, pool: Any, feeder: _Feeder, on_done: OnDone) -> None:
+        pending: dict[Future[Any], Task] = {}
         try:
-            with worker_pool(self.workers) as pool:
-                pending: dict[Future[Any], Task] = {}
-                try:
-                    while feeder or pending:
-                        while feeder and len(pending) < self.workers + 1:
-                            task = feeder.next()
-                            pending[pool.submit(run_piece, task)] = task
-                        done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                        for fut in done:
-                            task = pending.pop(fut)
-                            rows, seconds = fut.result()
-                            feeder.done(task, seconds)
-                            on_done(task, rows)
-                except BrokenProcessPool as err:  # a worker killed (OOM killer, kill -9) or crashed:
-                    # seen by a result, or by the next submit if the pool broke in between
-                    raise SchedulerError(f"A local worker process died ({err})") from err
-        finally:
-            if saved is None:
-                os.environ.pop("OMP_WAIT_POLICY", None)
+            while feeder or pending:
+                while feeder and len(pending) < self.workers + 1:
+                    task = feeder.next()
+                    pending[pool.submit(run_piece, task)] = task
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    task = pending.pop(fut)
+                    rows, seconds = fut.result()
+                    feeder.done(task, seconds)
+                    on_done(task, rows)
+        except BrokenProcessPool as err:  # a worker killed (OOM killer, kill -9) or crashed:
+            # seen by a result, or by the next submit if the pool broke in between
+            raise SchedulerError(f"A local worker process died ({err})") from err
 
     def map(self, tasks: Sequence[Task], progress: Progress) -> list[list[dict[str, Any]]]:
         """Run every task whole; call ``progress(n_runs)`` as each finishes; results in task order."""
@@ -295,6 +324,11 @@ class DaskExecutor:
     def map(self, tasks: Sequence[Task], progress: Progress) -> list[list[dict[str, Any]]]:
         """Submit every task whole; call ``progress(n_runs)`` as each finishes; results in task order."""
         return _map(self, tasks, progress)
+
+    @contextlib.contextmanager
+    def session(self) -> Iterator[None]:
+        """Nothing to keep: the cluster's workers live on (:meth:`LocalExecutor.session`)."""
+        yield
 
     def close(self) -> None:
         """Close the client if this executor opened it."""

@@ -33,12 +33,15 @@ class Task:
         robustness: Run each run's payload twin too and give its row a ``robustness``
             column (:mod:`smnn_pin.batch.robustness`); batched runs get their twins in
             their batch.
+        monitor: Early stopping of batch members (``ControlLoopBatch``'s ``monitor``; member ``i``
+            is ``runs[i]``): every run must be batched and not follow a Cartesian path.
     """
 
     runs: tuple[Run, ...]
     batch: bool = True
     threads: int = 1
     robustness: bool = False
+    monitor: Any = None
 
 
 _ROBOTS: Any = None  # one robot cache per process (worker processes keep theirs between tasks)
@@ -128,12 +131,15 @@ def run_task(task: Task) -> list[dict[str, Any]]:
     if members:
         # a Cartesian path's end-effector error needs q, which only full records keep
         full = any(_cartesian(b) for _, b in members)
+        if task.monitor is not None and (full or len(members) != len(task.runs)):
+            raise ConfigurationError("A monitored task needs batched runs on joint-space references")
         results = simulate_batch(
             [b for _, b in members],
             threads=task.threads,
             robots=robots,
             record="full" if full else "metrics",
             robustness=task.robustness,
+            monitor=task.monitor,
         )
         for (run, built), res in zip(members, results):
             row = _rows_of(run, res.result if full else res.record, "batch", built)
