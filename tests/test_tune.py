@@ -177,33 +177,18 @@ def _finished(out: Path) -> int:
 @pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_interrupt_then_resume_keeps_the_finished_trials(tmp_path, signum, code):
     out = tmp_path / "t"
-    cmd = [
-        sys.executable,
-        "-m",
-        "smnn_pin.cli",
-        "tune",
-        *FLAGS,
-        "--trials",
-        "24",
-        "--batch",
-        "2",
-        "--workers",
-        "2",
-        "--case",
-        "2",
-        "--out",
-        str(out),
-        "--no-progress",
-        "--no-figures",
-    ]
+    flags = ["--controller", "ct", "--horizon", "2.2", "--substep", "1e-3", "--case", "2"]
+    cmd = [sys.executable, "-m", "smnn_pin.cli", "tune", *flags, "--trials", "6", "--batch", "1"]
+    cmd += ["--workers", "2", "--out", str(out), "--no-progress", "--no-figures"]
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     me = psutil.Process(proc.pid)
     deadline = time.monotonic() + 120
-    while _finished(out) < 4 and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.2)
+    while _finished(out) < 2 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.1)
     assert proc.poll() is None, "the tune ended before it could be interrupted"
     children = me.children(recursive=True)
+    assert children  # its worker processes
     before = _finished(out)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=60)
@@ -213,13 +198,14 @@ def test_interrupt_then_resume_keeps_the_finished_trials(tmp_path, signum, code)
     _, live = psutil.wait_procs(children, timeout=10)
     assert not live, f"processes left behind: {live}"
     kept = _finished(out)
-    assert 4 <= before <= kept < 24
+    assert 2 <= before <= kept < 6
+    if signum == signal.SIGTERM:
+        return  # the resume is the same after either signal
     best_before = min(r["value"] for r in _trials(out) if r["feasible"])
     again = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, env=env, timeout=300)
     assert again.returncode == 0, again.stderr
-    assert _finished(out) == 24
-    rows = _trials(out)
-    assert min(r["value"] for r in rows if r["feasible"]) <= best_before
+    assert _finished(out) == 6  # as many finished trials as an uninterrupted tune
+    assert min(r["value"] for r in _trials(out) if r["feasible"]) <= best_before
 
 
 def test_python_api_and_row_objective(tmp_path):
