@@ -314,11 +314,18 @@ def _match_joints(names: Sequence[str], robot: Robot, what: str) -> None:
 
 # ------------------------------------------------------------------------------------------ plant
 class MujocoPlant:
-    """A plant integrated by MuJoCo, behind the same calls as :class:`~smnn_pin.plant.Plant`.
+    """A plant integrated by MuJoCo, behind the plant contract :class:`~smnn_pin.plants.SampledPlant`.
+
+    ``reset(q0, v0)``, ``apply_events(t)``, ``step(t, tau, ts)`` (``mj_step`` at the substep,
+    ``ts / substep`` times) and ``state()``; the state lives in :attr:`data` (``MjData``),
+    converted to the URDF's joint order and configuration space (cos, sin of a continuous
+    joint) by :meth:`state`. It describes itself as the Pinocchio plant does (``robot``,
+    ``torque_limit``, ``scheduled_events``, ``to_dict``), so
+    :class:`~smnn_pin.control_loop.ControlLoop` and :func:`~smnn_pin.simulate.simulate` drive it.
 
     Args:
-        plant: The plant to realise (its true robot, friction, disturbance, payload events,
-            torque limits), as :func:`~smnn_pin.scenario.build` makes it.
+        plant: The Pinocchio plant to realise (its true robot, friction, disturbance, payload
+            events, torque limits, substep), as :func:`~smnn_pin.scenario.build` makes it.
         options: MuJoCo options (:data:`OPTIONS`, plus ``mjcf``); missing keys take defaults.
 
     Raises:
@@ -556,11 +563,6 @@ class MujocoPlant:
         """(time, label) of every planned change (as :meth:`Plant.scheduled_events`)."""
         return self.description.scheduled_events()
 
-    def next_event_time(self) -> float:
-        """Earliest pending payload event (inf if none)."""
-        events = self.payload_events
-        return events[self._next_event].t if self._next_event < len(events) else np.inf
-
     def apply_events(self, t: float) -> list[str]:
         """Apply the payload events due at or before ``t``; return their labels."""
         applied = []
@@ -572,13 +574,6 @@ class MujocoPlant:
             self._next_event += 1
         return applied
 
-    def limit(self, tau: np.ndarray) -> np.ndarray:
-        """The torque (nv,) the actuators apply (clipped per joint when limited)."""
-        if self.torque_limit is None:
-            return np.asarray(tau)
-        return np.clip(tau, -self.torque_limit, self.torque_limit)
-
-    # --------------------------------------------------------------- dynamics
     def _disturbance_callback(self, tau: np.ndarray) -> Callable[[Any, Any], None]:
         """MuJoCo's control callback: ``qfrc_applied = tau - TL(t)`` at every stage's time."""
         dist = self.disturbance
@@ -595,20 +590,6 @@ class MujocoPlant:
                 d.qfrc_applied[dofs] = force
 
         return control
-
-    def advance(
-        self, t0: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, n_sub: int, h: float
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """``n_sub`` MuJoCo steps of size ``h`` from (q, v) at ``t0`` with the applied torque ``tau`` held.
-
-        Returns:
-            (q, v) at ``t0 + n_sub h``.
-        """
-        self.model.opt.timestep = h
-        self._set_state(q, v)
-        self._run(t0, np.asarray(tau, dtype=float), n_sub, h)
-        self.model.opt.timestep = self.substep
-        return self._get_state()
 
     def step(self, t: float, tau: np.ndarray, ts: float) -> None:
         """Advance MuJoCo's state from ``t`` to ``t + ts`` with ``tau`` (nv,) held (mj_step at the substep).
@@ -650,11 +631,6 @@ class MujocoPlant:
         else:
             mj.mj_step(m, d, n_sub)
 
-    # ----------------------------------------------------------- loop adapter
-    def batch_of_one(self) -> _MujocoBatch:
-        """This plant behind the batch interface the lockstep loop drives (a batch of one)."""
-        return _MujocoBatch(self)
-
     def to_dict(self) -> dict[str, Any]:
         """Plain-data form, for result files: the plant's description, MuJoCo's options and model."""
         out = self.description.to_dict()
@@ -667,39 +643,3 @@ class MujocoPlant:
         }
         return out
 
-
-class _MujocoBatch:
-    """A :class:`MujocoPlant` as the batch of one that :class:`~smnn_pin.simulate.Lockstep` steps."""
-
-    def __init__(self, plant: MujocoPlant):
-        self.plant = plant
-        self.plants = [plant]
-        self.euclidean = plant.robot.is_euclidean
-        self.any_limit = plant.torque_limit is not None
-        self.size = 1
-
-    def reset(self) -> None:
-        self.plant.reset()
-
-    def next_event_time(self) -> float:
-        return self.plant.next_event_time()
-
-    def apply_events(self, t: float) -> list[tuple[int, str]]:
-        return [(0, label) for label in self.plant.apply_events(t)]
-
-    def limit(self, tau: np.ndarray) -> np.ndarray:
-        return self.plant.limit(tau[0])[None]
-
-    def keep(self, mask: np.ndarray) -> None:
-        if not mask[0]:
-            self.plants = []
-            self.size = 0
-
-    def stepper(self, n_sub: int, h: float) -> Callable[..., tuple[np.ndarray, np.ndarray, float]]:
-        advance = self.plant.advance
-
-        def step(t0: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> Any:
-            q1, v1 = advance(t0, q[0], v[0], tau[0], n_sub, h)
-            return q1[None], v1[None], float(np.vdot(q1, q1) + np.vdot(v1, v1))
-
-        return step
