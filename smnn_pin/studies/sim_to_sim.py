@@ -22,6 +22,8 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, Sequence
 
+import numpy as np
+
 from ..exceptions import ConfigurationError
 from ..results import check_writable, write_json
 from .interrupts import as_interrupted, mark_interrupted, shielded, sigterm_raises
@@ -31,6 +33,8 @@ from .zoo import ZooRobot, execute, zoo_controller, zoo_jobs, zoo_robot
 ROBOTS: tuple[str, ...] = ("ur5", "panda", "kinova", "z1", "two_link_wai2003")
 #: Zoo column keys of the controllers a real arm can run.
 CONTROLLERS: tuple[str, ...] = ("ct", "smc", "slotine-li", "practical")
+#: The plants of a run pair (the last only on robots whose URDF gives joint damping or friction).
+VARIANTS = ("pinocchio", "mujoco", "mujoco_no_dynamics")
 #: Start of the phase the ratio is taken over [s] (the payload's time in every zoo scenario).
 PAYLOAD_TIME = 2.0
 
@@ -48,15 +52,26 @@ def rms_after(row: dict[str, Any], t0: float = PAYLOAD_TIME) -> float | None:
     return math.sqrt(num / den) if den > 0 else None
 
 
+def _variant(row: dict[str, Any]) -> str:
+    """``pinocchio``, ``mujoco`` or ``mujoco_no_dynamics`` (MuJoCo with ``dynamics=off``)."""
+    if row["plant"] != "mujoco":
+        return str(row["plant"])
+    return "mujoco_no_dynamics" if (row.get("mujoco") or {}).get("dynamics") == "off" else "mujoco"
+
+
 def pair_rows(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One entry per (robot, case, controller): both plants' RMS after the payload and the ratio."""
-    by = {(r["robot"], r["case"], r["controller"], r["plant"]): r for r in rows if r["kind"] == "zoo"}
+    """One entry per (robot, case, controller): each plant's RMS after the payload and the ratios.
+
+    ``ratio`` is MuJoCo / Pinocchio; where the study also ran MuJoCo without the URDF's joint
+    dynamics, ``ratio_no_dynamics`` is that run's / Pinocchio's.
+    """
+    by = {(r["robot"], r["case"], r["controller"], _variant(r)): r for r in rows if r["kind"] == "zoo"}
     keys = list(dict.fromkeys((r["robot"], r["case"], r["controller"]) for r in rows if r["kind"] == "zoo"))
     out = []
     for robot, case, ctrl in keys:
-        pin_row, mj_row = by.get((robot, case, ctrl, "pinocchio")), by.get((robot, case, ctrl, "mujoco"))
         entry: dict[str, Any] = {"robot": robot, "case": case, "controller": ctrl}
-        for name, row in (("pinocchio", pin_row), ("mujoco", mj_row)):
+        for name in VARIANTS:
+            row = by.get((robot, case, ctrl, name))
             entry[name] = (
                 None
                 if row is None
@@ -69,8 +84,9 @@ def pair_rows(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                 }
             )
         a = entry["pinocchio"] and entry["pinocchio"]["rms_after"]
-        b = entry["mujoco"] and entry["mujoco"]["rms_after"]
-        entry["ratio"] = b / a if a and b else None
+        for name, key in (("mujoco", "ratio"), ("mujoco_no_dynamics", "ratio_no_dynamics")):
+            b = entry[name] and entry[name]["rms_after"]
+            entry[key] = b / a if a and b else None
         out.append(entry)
     return out
 
@@ -81,12 +97,14 @@ def per_controller(entries: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     for ctrl in dict.fromkeys(e["controller"] for e in entries):
         mine = [e for e in entries if e["controller"] == ctrl]
         ratios = [e["ratio"] for e in mine if e["ratio"] is not None]
-        lost = sum(1 for e in mine for p in ("pinocchio", "mujoco") if e[p] is None or e[p]["diverged"])
-        geo = math.exp(sum(math.log(r) for r in ratios) / len(ratios)) if ratios else None
+        lost = sum(1 for e in mine for p in VARIANTS if e[p] is not None and e[p]["diverged"])
+        # without the URDF's joint dynamics (on a robot whose URDF has none: the same run)
+        bare = [e["ratio_no_dynamics"] if e["mujoco_no_dynamics"] else e["ratio"] for e in mine]
         out.append(
             {
                 "controller": ctrl,
-                "geomean_ratio": geo,
+                "geomean_ratio": _geomean(ratios),
+                "geomean_ratio_no_dynamics": _geomean([r for r in bare if r is not None]),
                 "min_ratio": min(ratios, default=None),
                 "max_ratio": max(ratios, default=None),
                 "pairs": len(mine),
@@ -94,6 +112,10 @@ def per_controller(entries: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             }
         )
     return out
+
+
+def _geomean(values: Sequence[float]) -> float | None:
+    return math.exp(sum(math.log(v) for v in values) / len(values)) if values else None
 
 
 def _num(x: float | None, fmt: str = ".3g") -> str:
@@ -121,28 +143,31 @@ def format_markdown(summary: dict[str, Any]) -> str:
         "",
         "## Per controller",
         "",
-        "| controller | ratio: geometric mean | smallest | largest | pairs | runs lost |",
-        "|---|---|---|---|---|---|",
+        "| controller | ratio: geometric mean | smallest | largest | geometric mean, URDF dynamics off "
+        "| pairs | runs lost |",
+        "|---|---|---|---|---|---|---|",
     ]
     for c in summary["controllers"]:
         lines.append(
             f"| {c['controller']} | {_num(c['geomean_ratio'])} | {_num(c['min_ratio'])} | "
-            f"{_num(c['max_ratio'])} | {c['pairs']} | {c['lost_runs']} |"
+            f"{_num(c['max_ratio'])} | {_num(c['geomean_ratio_no_dynamics'])} | {c['pairs']} | "
+            f"{c['lost_runs']} |"
         )
     lines += [
         "",
         "## Run pairs",
         "",
-        "| robot | case | controller | RMS e after payload, Pinocchio | RMS e after payload, MuJoCo | "
-        "ratio | peak tau/limit (P / M) |",
-        "|---|---|---|---|---|---|---|",
+        "| robot | case | controller | RMS e after payload, Pinocchio | MuJoCo | ratio | "
+        "MuJoCo, URDF dynamics off | ratio | peak tau/limit (P / M) |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for e in summary["pairs"]:
-        p, m = e["pinocchio"], e["mujoco"]
+        p, m, bare = e["pinocchio"], e["mujoco"], e["mujoco_no_dynamics"]
         peaks = " / ".join(_num(None if x is None else x["peak_torque_ratio"], ".2g") for x in (p, m))
+        off = f"{_cell(bare)} | {_num(e['ratio_no_dynamics'])}" if bare else "(no URDF dynamics) | "
         lines.append(
             f"| {e['robot']} | {e['case']} | {e['controller']} | {_cell(p)} | {_cell(m)} | "
-            f"{_num(e['ratio'])} | {peaks} |"
+            f"{_num(e['ratio'])} | {off} | {peaks} |"
         )
     return mark_interrupted("\n".join(lines) + "\n", summary.get("interrupted"), "this table")
 
@@ -175,6 +200,13 @@ def run_sim_to_sim(
     check_writable(out)
     jobs = zoo_jobs(entries, columns, cases, horizon, seed, figures=False, plants=("pinocchio", "mujoco"))
     jobs = [replace(job, torque_limit="urdf") for job in jobs]
+    # where the URDF gives joint damping or friction (MuJoCo applies it, the Pinocchio plant does
+    # not), MuJoCo once more without it: the gap left is the integrator's, frictionloss's, contacts'
+    jobs += [
+        replace(job, mujoco=(("dynamics", "off"),))
+        for job in jobs
+        if job.plant == "mujoco" and _has_joint_dynamics(job.robot)
+    ]
     settings = {
         "robots": list(robots),
         "controllers": list(controllers),
@@ -199,6 +231,14 @@ def run_sim_to_sim(
     summary = _summary(settings, [r for r in done if r is not None])
     _write(out, summary)
     return summary
+
+
+def _has_joint_dynamics(entry: ZooRobot) -> bool:
+    """True if the robot's URDF gives a moving joint damping or friction (``<dynamics>``)."""
+    from .zoo.jobs import _nominal
+
+    model = _nominal(entry.name, entry.locked_joints).model
+    return bool(np.any(np.asarray(model.damping) != 0) or np.any(np.asarray(model.friction) != 0))
 
 
 def _summary(settings: dict[str, Any], rows: list[dict[str, Any]]) -> dict[str, Any]:

@@ -62,6 +62,7 @@ class ZooJob:
         plant: ``pinocchio`` or ``mujoco`` (MuJoCo's defaults, implicitfast at h = Ts = 1 ms,
             with the URDF's joint damping and friction; see :mod:`smnn_pin.plants.mujoco`).
         torque_limit: The scenario's torque limit (None, or ``"urdf"``: the URDF's effort limits).
+        mujoco: MuJoCo options other than the defaults, as (key, value) pairs.
     """
 
     robot: ZooRobot
@@ -76,6 +77,7 @@ class ZooJob:
     figure: bool = False
     plant: str = "pinocchio"
     torque_limit: str | None = None
+    mujoco: tuple[tuple[str, str], ...] = ()
 
     @property
     def label(self) -> str:
@@ -87,6 +89,7 @@ class ZooJob:
     def folder(self) -> str:
         """Run folder relative to the output folder."""
         on = "" if self.plant == "pinocchio" else f"@{self.plant}"
+        on += "".join(f"-{key}={value}" for key, value in self.mujoco)
         return f"runs/{self.robot.key}/case{self.case}/{self.controller.key}{on}"
 
 
@@ -113,6 +116,7 @@ def job_scenario(job: ZooJob, substep: float) -> Scenario:
         torque_limit=job.torque_limit,
         tip=job.robot.tip,
         base=job.robot.base,
+        mujoco=dict(job.mujoco),
     )
 
 
@@ -152,6 +156,7 @@ def run_job(job: ZooJob, out: str | None) -> dict[str, Any]:
         "payload": "none" if job.exact_model else payload,
         "plant": job.plant,
         "torque_limit": job.torque_limit,
+        "mujoco": dict(job.mujoco),
     }
     if out is not None and job.save:
         folder = Path(out) / job.folder
