@@ -237,7 +237,7 @@ def _has_joint_dynamics(entry: ZooRobot) -> bool:
     """True if the robot's URDF gives a moving joint damping or friction (``<dynamics>``)."""
     from .zoo.jobs import _nominal
 
-    model = _nominal(entry.name, entry.locked_joints).model
+    model = _nominal(entry).model
     return bool(np.any(np.asarray(model.damping) != 0) or np.any(np.asarray(model.friction) != 0))
 
 
