@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from tolerances import assert_within_rounding, rounding_tolerance
 
 from smnn_pin.controllers.rbf import RBFNetwork
 from smnn_pin.exceptions import ConfigurationError, ShapeError
@@ -27,9 +28,12 @@ def test_jacobians_match_finite_differences(n_in, k, n_out):
             fd_x = (q_of(x=x + dx) - q_of(x=x - dx)) / (2 * h)
             fd_m = (q_of(m=net.m + dx) - q_of(m=net.m - dx)) / (2 * h)
             fd_s = (q_of(s=net.s + dx) - q_of(s=net.s - dx)) / (2 * h)
-            np.testing.assert_allclose(fd_x, ev.q_v[j] * (np.arange(k) == j), atol=1e-8)
-            np.testing.assert_allclose(fd_m, ev.q_m[j] * (np.arange(k) == j), atol=1e-8)
-            np.testing.assert_allclose(fd_s, ev.q_s[j] * (np.arange(k) == j), atol=1e-7)
+            # a central difference: rounding of Q (<= 1) over 2h, and truncation h^2 / 6 |Q^(3)|, with
+            # |Q^(3)| < 1e4 for widths |s| >= 0.5 and |x - m| <= 8: 2e-9, below the rounding part
+            tol = rounding_tolerance(n=4, scale=1.0 / h) + h**2 / 6 * 1e4
+            np.testing.assert_allclose(fd_x, ev.q_v[j] * (np.arange(k) == j), rtol=0, atol=tol)
+            np.testing.assert_allclose(fd_m, ev.q_m[j] * (np.arange(k) == j), rtol=0, atol=tol)
+            np.testing.assert_allclose(fd_s, ev.q_s[j] * (np.arange(k) == j), rtol=0, atol=tol)
 
 
 def test_output_is_w_q_of_v_e():
@@ -37,15 +41,20 @@ def test_output_is_w_q_of_v_e():
     net = RBFNetwork.random(3, 5, 2, rng)
     e = np.array([0.3, -0.2, 0.9])
     ev = net.evaluate(e)
-    q = np.array([np.exp(-((net.V[j] @ e - net.m[j]) ** 2) / net.s[j] ** 2) for j in range(5)])
-    np.testing.assert_allclose(ev.q, q, rtol=1e-14)
-    np.testing.assert_allclose(ev.y, net.W @ q, rtol=1e-14)
-    np.testing.assert_allclose(net.output(e), ev.y, rtol=1e-14)
+    u = np.array([(net.V[j] @ e - net.m[j]) ** 2 / net.s[j] ** 2 for j in range(5)])
+    q = np.exp(-u)
+    # exp(-u) turns u's rounding (a dot product over the inputs, a square, a quotient) into a
+    # relative error of |u| times it
+    assert_within_rounding(ev.q, q, n=3 + 4, scale=1.0, cond=max(1.0, u.max()))
+    y_scale = np.abs(net.W).max() * np.abs(q).sum()
+    assert_within_rounding(ev.y, net.W @ q, n=5 + 3 + 4, scale=y_scale, cond=max(1.0, u.max()))
+    np.testing.assert_array_equal(net.output(e), ev.y)  # output() is evaluate()'s y: same process, same code
 
 
 def test_initialisation_follows_spec_order_and_ranges():
     net = RBFNetwork.random(2, 20, 2, np.random.default_rng(7))
     rng = np.random.default_rng(7)
+    # the same seed draws the same numbers in the same order: exact
     np.testing.assert_array_equal(net.W, rng.uniform(-1, 1, (2, 20)))
     np.testing.assert_array_equal(net.V, rng.uniform(-1, 1, (20, 2)))
     np.testing.assert_array_equal(net.m, rng.uniform(-1, 1, 20))

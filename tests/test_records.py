@@ -12,7 +12,8 @@ from smnn_pin.records import rebuild_robot
 from smnn_pin.robot import load_robot
 from smnn_pin.scenario import Scenario
 
-#: The numbers of metrics.json that a rerun must reproduce (all but the wall time).
+#: The numbers of metrics.json that a rerun must reproduce (all but the wall time), bit for bit: the
+#: run and its rerun are two computations in this process on a model rebuilt from the same URDF.
 COMPARED = ("phases", "rms_torque", "peak_torque", "chattering", "diverged", "t_end", "events")
 
 
@@ -39,7 +40,7 @@ def test_rerun_of_a_panda_run_with_locked_fingers(tmp_path, capsys, rng):
     assert model["end_effector"] and model["package_dirs"] and len(model["urdf_sha256"]) == 64
     for package in ("pin", "numpy", "scipy", "ruckig", "toppra", "smnn_pin"):
         assert cfg["versions"][package]
-    # A model rebuilt from the record alone has the run's M(q).
+    # A model rebuilt from the record alone has the run's M(q) (same process, same parsed numbers: bits).
     rebuilt = rebuild_robot(model)
     original = load_robot("panda", locked_joints=list(fingers))
     assert rebuilt.nv == original.nv == 7
