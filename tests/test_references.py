@@ -4,43 +4,66 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tolerances import EPS, assert_within_rounding, rounding_tolerance
 
 from smnn_pin.exceptions import ConfigurationError, ShapeError
 from smnn_pin.references import Command, Reference, paper_reference, sinusoid_shape, triangle_shape
 
 WN = 10.0
 
+#: sin's own error, a few ulps of 1 (libm, numpy's SIMD paths)
+SIN_N = 4
+#: The triangle (2/pi) arcsin(sin(x)) at its apex: arcsin's slope 1 / sqrt(1 - y^2) at
+#: y = 1 - SIN_N eps turns sin's error d = SIN_N eps into sqrt(2 d): cond = sqrt(2 / d).
+APEX = dict(n=SIN_N, scale=2 / np.pi, cond=float(np.sqrt(2 / (SIN_N * EPS))))
+
+
+def assert_shape_values(got, t, want, *, triangle):
+    # A shape's values at times t: a triangle's apexes to APEX, the rest to the argument's rounding
+    # (|2 pi t / period| x eps) times arcsin's slope there (at most 1 / |cos| at the other points).
+    got, t, want = (np.atleast_1d(np.asarray(a, dtype=float)) for a in (got, t, want))
+    apex = np.isclose(np.abs(want), 1.0, rtol=0, atol=1e-9) if triangle else np.zeros(t.shape, bool)
+    if apex.any():
+        assert_within_rounding(got[apex], want[apex], **APEX, what="apex")
+    rest = ~apex
+    if rest.any():
+        slope = 1.0 / np.abs(np.cos(np.pi * t[rest])).min() if triangle else 1.0
+        scale = np.pi * np.abs(t[rest]).max() + 1.0
+        assert_within_rounding(got[rest], want[rest], n=SIN_N, scale=scale, cond=max(1.0, slope))
+
 
 @pytest.mark.parametrize("shape", [sinusoid_shape, triangle_shape])
 def test_paper_shapes_at_landmarks(shape):
     """0 at t = 0, +1 at 0.5 s, -1 at 1.5 s, period 2 s."""
-    np.testing.assert_allclose(
-        shape(np.array([0.0, 0.5, 1.0, 1.5, 2.0, 2.5])), [0, 1, 0, -1, 0, 1], atol=1e-12
-    )
+    t = np.array([0.0, 0.5, 1.0, 1.5, 2.0, 2.5])
+    assert_shape_values(shape(t), t, [0, 1, 0, -1, 0, 1], triangle=shape is triangle_shape)
 
 
 def test_sinusoid_formula():
     t = np.linspace(0, 4, 81)
-    np.testing.assert_allclose(sinusoid_shape(t), np.sin(np.pi * t), atol=1e-15)
-    np.testing.assert_allclose(sinusoid_shape(t, period=4.0), np.sin(0.5 * np.pi * t), atol=1e-15)
+    # the argument 2 pi t / period, rounded in another order, times sin's slope (<= 1)
+    assert_within_rounding(sinusoid_shape(t), np.sin(np.pi * t), n=SIN_N, scale=4 * np.pi)
+    assert_within_rounding(sinusoid_shape(t, period=4.0), np.sin(0.5 * np.pi * t), n=SIN_N, scale=4 * np.pi)
 
 
 def test_triangle_is_piecewise_linear():
     """(2/pi) arcsin(sin(pi t)): slope +2 on [-0.5, 0.5], -2 on [0.5, 1.5] (per period)."""
     t = np.linspace(0.0, 0.5, 11)
-    np.testing.assert_allclose(triangle_shape(t), 2.0 * t, atol=1e-12)
-    np.testing.assert_allclose(triangle_shape(t + 0.5), 1.0 - 2.0 * t, atol=1e-12)
-    np.testing.assert_allclose(triangle_shape(t + 3.5), -1.0 + 2.0 * t, atol=1e-12)
+    assert_shape_values(triangle_shape(t), t, 2.0 * t, triangle=True)
+    assert_shape_values(triangle_shape(t + 0.5), t + 0.5, 1.0 - 2.0 * t, triangle=True)
+    assert_shape_values(triangle_shape(t + 3.5), t + 3.5, -1.0 + 2.0 * t, triangle=True)
 
 
 def test_command_broadcasts_and_offsets():
     command = Command("sinusoid", [1.0, 0.5], 0.2, period=2.0)
     assert command.nv == 2
-    np.testing.assert_allclose(command(np.array([0.5])), [[1.2, 0.7]])
+    # offset + amplitude x sin(pi / 2): a product and a sum
+    assert_within_rounding(command(np.array([0.5])), [[1.2, 0.7]], n=SIN_N + 2, scale=1.2)
     constant = Command("constant", 0.0, [0.1, -0.3])
+    # offsets passed through (0 x shape added): exact
     np.testing.assert_array_equal(constant(np.array([0.0, 9.0])), [[0.1, -0.3], [0.1, -0.3]])
     custom = Command("callable", [0, 0], [0, 0], func=lambda t: np.column_stack([t, t**2]))
-    np.testing.assert_array_equal(custom(np.array([2.0])), [[2.0, 4.0]])
+    np.testing.assert_array_equal(custom(np.array([2.0])), [[2.0, 4.0]])  # the callable's own exact values
 
 
 def test_command_errors():
@@ -97,9 +120,13 @@ def test_reference_model_equals_a_plain_rk4_loop(kind):
     traj = Reference(command, wn=WN).trajectory(horizon, ts, h)
     qm, dqm = rk4_filter(command, WN, horizon, h)
     stride = int(round(ts / h))
-    np.testing.assert_allclose(traj.qm, qm[::stride], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(traj.dqm, dqm[::stride], rtol=0, atol=1e-10)
-    np.testing.assert_allclose(traj.t, np.arange(301) * ts, rtol=0, atol=1e-15)
+    # two orders of the same RK4 sums; the critically damped filter forgets an error within
+    # about 1 / wn, so rounding accumulates over 1 / (wn h) steps of a few operations each
+    # (n = 10 / (wn h)); velocities round like wn |q|
+    n = 10 / (WN * h)
+    assert_within_rounding(traj.qm, qm[::stride], n=n, scale=np.abs(qm).max(), what="q_m")
+    assert_within_rounding(traj.dqm, dqm[::stride], n=n, scale=WN * np.abs(qm).max() + np.abs(dqm).max())
+    assert_within_rounding(traj.t, np.arange(301) * ts, n=2, scale=horizon, what="t")  # k Ts
 
 
 def test_reference_model_ramp_closed_form():
@@ -108,9 +135,12 @@ def test_reference_model_ramp_closed_form():
     traj = Reference(command, wn=WN).trajectory(2.0, 1e-3, 1e-4)
     t = traj.t
     decay = np.exp(-WN * t)
-    np.testing.assert_allclose(traj.qm[:, 0], t - 2 / WN + (2 / WN + t) * decay, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(traj.dqm[:, 0], 1 - decay - WN * t * decay, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(traj.ddqm[:, 0], WN**2 * t * decay, rtol=0, atol=1e-8)
+    # RK4's own error at wn h = 1e-3 is ~1e-12 here (measured), within the rounding bound of the
+    # filter's memory of 1 / (wn h) steps (see above), on q's scale (2 rad), wn and wn^2 times it
+    n, q_scale = 10 / (WN * 1e-4), 2.0
+    assert_within_rounding(traj.qm[:, 0], t - 2 / WN + (2 / WN + t) * decay, n=n, scale=q_scale)
+    assert_within_rounding(traj.dqm[:, 0], 1 - decay - WN * t * decay, n=n, scale=WN * q_scale)
+    assert_within_rounding(traj.ddqm[:, 0], WN**2 * t * decay, n=n, scale=WN**2 * q_scale)
 
 
 def test_reference_model_step_closed_form():
@@ -123,6 +153,8 @@ def test_reference_model_step_closed_form():
     command = Command("callable", [0.0], [0.0], func=lambda t: (t > 0).astype(float)[:, None])
     traj = Reference(command, wn=WN).trajectory(1.0, 1e-3, h)
     s = traj.t - h / 6
+    # the shifted closed form leaves an O((wn h)^2) = 1e-6 residual times the step's small weight
+    # (1.4e-8 measured): a modelling tolerance
     np.testing.assert_allclose(traj.qm[1:, 0], (1 - (1 + WN * s) * np.exp(-WN * s))[1:], rtol=0, atol=1e-7)
     unshifted = 1 - (1 + WN * traj.t) * np.exp(-WN * traj.t)
     assert np.abs(traj.qm[:, 0] - unshifted).max() > 1e-5  # the shift is really there
@@ -132,21 +164,28 @@ def test_reference_model_derivatives_are_consistent():
     """Q_m'' = wn^2 (q_d - q_m) - 2 wn q_m', and q_m', q_m'' are the time derivatives of q_m, q_m'."""
     ref = paper_reference("sinusoid")
     traj = ref.trajectory(2.0, 1e-3, 1e-4)
-    np.testing.assert_allclose(traj.ddqm, WN**2 * (traj.qd - traj.qm) - 2 * WN * traj.dqm, atol=1e-12)
+    scale = WN**2 * np.abs(traj.qd).max() + 2 * WN * np.abs(traj.dqm).max()
+    assert_within_rounding(traj.ddqm, WN**2 * (traj.qd - traj.qm) - 2 * WN * traj.dqm, n=4, scale=scale)
     ts = 1e-3
     central_dq = (traj.qm[2:] - traj.qm[:-2]) / (2 * ts)
     central_ddq = (traj.dqm[2:] - traj.dqm[:-2]) / (2 * ts)
-    np.testing.assert_allclose(traj.dqm[1:-1], central_dq, atol=1e-4)
-    np.testing.assert_allclose(traj.ddqm[1:-1], central_ddq, atol=2e-2)
+    # central differences: truncation ts^2 / 6 max|f'''|, largest at t = 0 where q_m' = q_m'' = 0:
+    # |q_m'''| = wn^2 |q_d'| = wn^2 pi, |q_m''''| = 2 wn^3 pi (measured 311 and 6193); twice that,
+    # plus rounding (|q| / ts). A one-sample lag (ts |q''|, ts |q'''| ~ 1e-2, 0.3) fails.
+    rounding = rounding_tolerance(n=4, scale=WN * np.abs(traj.dqm).max() / ts)
+    atol = 2 * ts**2 / 6 * WN**2 * np.pi + rounding
+    np.testing.assert_allclose(traj.dqm[1:-1], central_dq, rtol=0, atol=atol)
+    atol = 2 * ts**2 / 6 * 2 * WN**3 * np.pi + rounding
+    np.testing.assert_allclose(traj.ddqm[1:-1], central_ddq, rtol=0, atol=atol)
 
 
 def test_paper_reference_starts_at_rest():
     traj = paper_reference("triangle").trajectory(1.0, 1e-3, 1e-4)
     assert traj.qm.shape == (1001, 2)
-    np.testing.assert_array_equal(traj.qm[0], [0.0, 0.0])
+    np.testing.assert_array_equal(traj.qm[0], [0.0, 0.0])  # the initial state, set: exact
     np.testing.assert_array_equal(traj.dqm[0], [0.0, 0.0])
     np.testing.assert_array_equal(traj.ddqm[0], [0.0, 0.0])
-    np.testing.assert_allclose(traj.qd[500], [1.0, 1.0], atol=1e-12)  # triangle apex at 0.5 s
+    assert_within_rounding(traj.qd[500], [1.0, 1.0], **APEX)  # triangle apex at 0.5 s
     # The filter lags the 1 rad command and never overshoots the triangle's amplitude.
     assert np.abs(traj.qm).max() < 1.0
 
@@ -157,12 +196,13 @@ def test_trajectory_is_read_only():
         with pytest.raises(ValueError, match="read-only"):
             getattr(traj, name)[0] = 1.0
     sample = traj.sample(10)
-    np.testing.assert_array_equal(sample.qm, traj.qm[10])
+    np.testing.assert_array_equal(sample.qm, traj.qm[10])  # a row of it: exact
 
 
 def test_no_filter_passes_the_command_through():
     traj = Reference(Command("sinusoid", 1.0, 0.0), wn=None).trajectory(1.0, 1e-3, 1e-4)
-    np.testing.assert_array_equal(traj.qm, traj.qd)
+    np.testing.assert_array_equal(traj.qm, traj.qd)  # a copy: exact
+    # np.gradient's central difference: truncation ts^2 / 6 pi^3 = 5.2e-6 (met at t ~ 0), 2x
     np.testing.assert_allclose(traj.dqm[1:-1, 0], np.pi * np.cos(np.pi * traj.t[1:-1]), atol=1e-5)
 
 
