@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from tolerances import assert_within_rounding, rounding_tolerance
 
 from smnn_pin.exceptions import (
     ConfigurationError,
@@ -46,10 +47,13 @@ def closed_form(q, v, m2=M2, m1=M1, l1=L1, l2=L2, g=G0):
     return mass, coriolis, gravity
 
 
-def assert_rel(actual, expected, rel=1e-10):
-    """||actual - expected|| <= rel ||expected||."""
-    err = np.linalg.norm(np.asarray(actual) - expected)
-    assert err <= rel * np.linalg.norm(expected), (err, actual, expected)
+def assert_recursion(actual, expected, nv, scale=None, cond=1.0):
+    """Equal to the rounding of Pinocchio's recursions over nv joints (n = 10 nv) on ``scale``.
+
+    Default scale: the expected values' largest magnitude (a closed form of the same size).
+    """
+    scale = np.abs(expected).max() if scale is None else scale
+    assert_within_rounding(actual, expected, n=10 * nv, scale=scale, cond=cond)
 
 
 def random_states(rng, n=N_STATES, nv=2, vmax=3.0):
@@ -63,9 +67,11 @@ def test_two_link_equals_closed_form(two_link, rng, payload, m2):
     robot.set_payload(payload)
     for q, v in random_states(rng):
         mass, coriolis, gravity = closed_form(q, v, m2=m2)
-        assert_rel(robot.mass_matrix(q), mass)
-        assert_rel(robot.gravity(q), gravity)
-        assert_rel(robot.nle(q, v) - robot.gravity(q), coriolis)
+        assert_recursion(robot.mass_matrix(q), mass, 2)
+        assert_recursion(robot.gravity(q), gravity, 2)
+        # a difference of two recursions: rounds on their scale, not on the Coriolis term's
+        scale = np.abs(robot.nle(q, v)).max() + np.abs(gravity).max()
+        assert_recursion(robot.nle(q, v) - robot.gravity(q), coriolis, 2, scale=scale)
 
 
 def test_payload_is_not_an_m1_change(two_link, rng):
@@ -85,8 +91,8 @@ def test_payload_offset_moves_the_mass_along_link2(two_link, rng):
         c1, c12 = np.cos(q[0]), np.cos(q[0] + q[1])
         moment2 = M2 * L2 + 1.0 * 1.5  # first moment of link 2's masses about joint 2
         expected_g = np.array([(M1 + M2 + 1.0) * L1 * G0 * c1 + moment2 * G0 * c12, moment2 * G0 * c12])
-        assert_rel(robot.gravity(q), expected_g)
-        assert robot.mass_matrix(q)[1, 1] == pytest.approx(M2 * L2**2 + 1.0 * 1.5**2, rel=1e-12)
+        assert_recursion(robot.gravity(q), expected_g, 2)
+        assert_recursion(robot.mass_matrix(q)[1, 1], M2 * L2**2 + 1.0 * 1.5**2, 2)
 
 
 def test_clear_payload_restores_the_original(two_link, rng):
@@ -96,13 +102,13 @@ def test_clear_payload_restores_the_original(two_link, rng):
     robot.set_payload(Payload(1.0, "tip2"))
     robot.set_payload(Payload(2.0, "tip2"))  # replaces, does not accumulate
     q, _ = states[0]
-    assert robot.mass_matrix(q)[1, 1] == pytest.approx((M2 + 2.0) * L2**2, rel=1e-12)
+    assert_recursion(robot.mass_matrix(q)[1, 1], (M2 + 2.0) * L2**2, 2)
     robot.clear_payload()
     assert robot.payload is None
-    for (q, v), (mass, nle) in zip(states, before):
+    for (q, v), (mass, nle) in zip(states, before):  # the original inertias restored: the same bits
         np.testing.assert_array_equal(robot.mass_matrix(q), mass)
         np.testing.assert_array_equal(robot.nle(q, v), nle)
-    assert robot.total_mass() == pytest.approx(M1 + M2)
+    assert_within_rounding(robot.total_mass(), M1 + M2, n=2, scale=M1 + M2)
 
 
 def test_set_payload_none_removes_it(two_link):
@@ -110,7 +116,7 @@ def test_set_payload_none_removes_it(two_link):
     robot.set_payload(Payload(1.0, "tip2"))
     robot.set_payload(None)
     assert robot.payload is None
-    assert robot.mass_matrix(np.zeros(2))[1, 1] == pytest.approx(M2)
+    assert_recursion(robot.mass_matrix(np.zeros(2))[1, 1], M2, 2, scale=M2 + 1.0)
 
 
 def test_copies_are_independent(two_link):
@@ -118,13 +124,14 @@ def test_copies_are_independent(two_link):
     true.set_payload(Payload(1.0, "tip2"))
     q = np.array([0.3, -0.4])
     assert two_link.payload is None
-    assert two_link.mass_matrix(q)[1, 1] == pytest.approx(M2)
+    # M22 = m2 l2^2 (+ the payload's): CRBA over 2 joints
+    assert_recursion(two_link.mass_matrix(q)[1, 1], M2, 2, scale=M2 + 1.0)
     again = true.copy()
     assert again.payload == Payload(1.0, "tip2")
-    assert again.mass_matrix(q)[1, 1] == pytest.approx(M2 + 1.0)
+    assert_recursion(again.mass_matrix(q)[1, 1], M2 + 1.0, 2)
     again.clear_payload()  # the copy kept the payload-free originals
-    assert again.mass_matrix(q)[1, 1] == pytest.approx(M2)
-    assert true.mass_matrix(q)[1, 1] == pytest.approx(M2 + 1.0)
+    assert_recursion(again.mass_matrix(q)[1, 1], M2, 2, scale=M2 + 1.0)
+    assert_recursion(true.mass_matrix(q)[1, 1], M2 + 1.0, 2)
 
 
 def test_bad_payload_changes_nothing(two_link):
@@ -141,7 +148,7 @@ def test_bad_payload_changes_nothing(two_link):
     with pytest.raises(ShapeError, match=r"^Expected payload offset to have shape \(3,\) but got \(2,\)$"):
         robot.set_payload(Payload(1.0, "tip2", offset=(0.0, 0.0)))  # type: ignore[arg-type]
     assert robot.payload == Payload(1.0, "tip2")
-    assert robot.mass_matrix(np.zeros(2))[1, 1] == pytest.approx(M2 + 1.0)
+    assert_recursion(robot.mass_matrix(np.zeros(2))[1, 1], M2 + 1.0, 2)
 
 
 # --------------------------------------------------------------- dynamics
@@ -149,7 +156,8 @@ def test_mass_matrix_symmetric_positive_definite(two_link, ur5, rng):
     for robot in (two_link, ur5):
         for _ in range(20):
             mass = robot.mass_matrix(pin.randomConfiguration(robot.model))
-            np.testing.assert_array_equal(mass, mass.T)
+            np.testing.assert_array_equal(mass, mass.T)  # the lower triangle is a copy of the upper: exact
+            # positive definite by physics, its smallest eigenvalue far above eigh's rounding (n eps |M|)
             assert np.linalg.eigvalsh(mass).min() > 0
 
 
@@ -160,40 +168,53 @@ def test_aba_equals_solve_mass_nle(name, request, rng):
         q = pin.randomConfiguration(robot.model)
         v = rng.uniform(-2, 2, robot.nv)
         tau = rng.uniform(-50, 50, robot.nv)
-        expected = np.linalg.solve(robot.mass_matrix(q), tau - robot.nle(q, v))
-        assert_rel(robot.aba(q, v, tau), expected, 1e-9)
+        mass = robot.mass_matrix(q)
+        expected = np.linalg.solve(mass, tau - robot.nle(q, v))
+        # ABA vs a solve: both amplify the torques' rounding by cond(M), on accelerations of the
+        # size of M^-1 tau and M^-1 nle
+        scale = (
+            np.abs(np.linalg.solve(mass, tau)).max() + np.abs(np.linalg.solve(mass, robot.nle(q, v))).max()
+        )
+        assert_recursion(robot.aba(q, v, tau), expected, robot.nv, scale=scale, cond=np.linalg.cond(mass))
 
 
 def test_gravity_is_nle_at_rest_and_energy_gradient(ur5, rng):
     """G(q) = nle(q, 0) = dV/dq (central differences of the potential energy)."""
     for _ in range(10):
         q = pin.randomConfiguration(ur5.model)
-        np.testing.assert_allclose(ur5.gravity(q), ur5.nle(q, np.zeros(ur5.nv)), atol=1e-12)
-        step = 1e-6
+        assert_recursion(ur5.gravity(q), ur5.nle(q, np.zeros(ur5.nv)), ur5.nv)  # two RNEA paths
+        step = 1e-4
         grad = np.array(
             [
                 (ur5.potential_energy(q + step * d) - ur5.potential_energy(q - step * d)) / (2 * step)
                 for d in np.eye(ur5.nv)
             ]
         )
-        np.testing.assert_allclose(ur5.gravity(q), grad, atol=1e-6)
+        # a central difference: the potential's rounding (|V| <= m g reach, reach < 1 m) over 2 step,
+        # and truncation step^2 / 6 |V'''| with |V'''| <= m g reach as well
+        v_scale = ur5.total_mass() * 9.81 * 1.0
+        tol = rounding_tolerance(n=10 * ur5.nv, scale=v_scale / step) + step**2 / 6 * v_scale
+        np.testing.assert_allclose(ur5.gravity(q), grad, rtol=0, atol=tol)
 
 
 def test_kinetic_energy_is_half_vMv(ur5, rng):
     q = pin.randomConfiguration(ur5.model)
     v = rng.uniform(-1, 1, ur5.nv)
-    assert ur5.kinetic_energy(q, v) == pytest.approx(0.5 * v @ ur5.mass_matrix(q) @ v, rel=1e-12)
+    mass = ur5.mass_matrix(q)
+    # two paths (Pinocchio's energy vs CRBA and two products), on terms |v| |M| |v|
+    scale = np.abs(v).max() ** 2 * np.abs(mass).sum()
+    assert_recursion(ur5.kinetic_energy(q, v), 0.5 * v @ mass @ v, ur5.nv, scale=scale)
 
 
 def test_two_link_geometry_and_sidecar(two_link):
     assert two_link.joint_names == ["joint1", "joint2"]
     assert two_link.end_effector == "tip2"
-    np.testing.assert_array_equal(two_link.model.gravity.linear, [0.0, 0.0, -9.8])
+    np.testing.assert_array_equal(two_link.model.gravity.linear, [0.0, 0.0, -9.8])  # the sidecar's, as read
     # q measured from the horizontal, positive upwards: tip at (cos q1 + cos(q1+q2), sin q1 + sin(q1+q2)).
     q = np.array([0.4, 0.7])
     x, _, z = two_link.frame_position(q)
-    assert (x, z) == pytest.approx((np.cos(0.4) + np.cos(1.1), np.sin(0.4) + np.sin(1.1)), abs=1e-12)
-    assert two_link.total_mass() == pytest.approx(M1 + M2)
+    assert_recursion([x, z], [np.cos(0.4) + np.cos(1.1), np.sin(0.4) + np.sin(1.1)], 2, scale=2.0)
+    assert_within_rounding(two_link.total_mass(), M1 + M2, n=2, scale=M1 + M2)
     assert "two_link_wai2003" in shipped_robots()
 
 
@@ -208,9 +229,9 @@ def test_prismatic_joint_closed_form(write_urdf):
     robot = load_robot(path)
     assert (robot.nq, robot.nv, robot.joint_types) == (1, 1, ["JointModelPZ"])
     q = np.array([0.3])
-    assert robot.mass_matrix(q)[0, 0] == pytest.approx(1.5)
-    assert robot.gravity(q)[0] == pytest.approx(1.5 * 9.81)
-    assert robot.aba(q, np.zeros(1), np.array([3.0]))[0] == pytest.approx(3.0 / 1.5 - 9.81)
+    assert_recursion(robot.mass_matrix(q)[0, 0], 1.5, 1)
+    assert_recursion(robot.gravity(q)[0], 1.5 * 9.81, 1)
+    assert_recursion(robot.aba(q, np.zeros(1), np.array([3.0]))[0], 3.0 / 1.5 - 9.81, 1, scale=9.81 + 2.0)
     lower, upper = robot.coordinate_limits()
     assert (lower[0], upper[0]) == (-1.0, 1.0)
 
@@ -223,14 +244,16 @@ def test_continuous_joints_from_example_robot_data():
     assert not robot.is_euclidean
     theta = np.array([0.3, -2.0])
     q = robot.coords_to_config(theta)
-    np.testing.assert_allclose(q, [np.cos(0.3), np.sin(0.3), np.cos(-2.0), np.sin(-2.0)], atol=1e-15)
-    np.testing.assert_allclose(robot.config_to_coords(q), theta, atol=1e-14)
+    # cos and sin of the angles, atan2 back: a few roundings on the angles' scale (pi; 2 pi + 2
+    # once wrapped, the argument's own rounding)
+    assert_within_rounding(q, [np.cos(0.3), np.sin(0.3), np.cos(-2.0), np.sin(-2.0)], n=4, scale=1.0)
+    assert_within_rounding(robot.config_to_coords(q), theta, n=4, scale=np.pi)
     # Angles wrap: 2 pi + 0.3 is the same configuration.
-    np.testing.assert_allclose(robot.coords_to_config(theta + 2 * np.pi), q, atol=1e-14)
+    assert_within_rounding(robot.coords_to_config(theta + 2 * np.pi), q, n=4, scale=2 * np.pi + 2.0)
     # Integration and difference stay on the manifold and invert each other.
     q1 = robot.integrate(q, np.array([0.5, 0.25]))
-    np.testing.assert_allclose(q1[0::2] ** 2 + q1[1::2] ** 2, 1.0, atol=1e-15)
-    np.testing.assert_allclose(robot.difference(q, q1), [0.5, 0.25], atol=1e-14)
+    assert_within_rounding(q1[0::2] ** 2 + q1[1::2] ** 2, 1.0, n=4, scale=1.0)
+    assert_within_rounding(robot.difference(q, q1), [0.5, 0.25], n=8, scale=np.pi)
     lower, upper = robot.coordinate_limits()
     assert np.all(np.isinf(lower)) and np.all(np.isinf(upper))
 
@@ -239,10 +262,10 @@ def test_continuous_joint_from_tmp_urdf(continuous_urdf):
     robot = load_robot(continuous_urdf)
     assert (robot.nq, robot.nv, robot.joint_types) == (2, 1, ["JointModelRUBY"])
     q = robot.coords_to_config(np.array([0.0]))
-    np.testing.assert_array_equal(q, [1.0, 0.0])
+    np.testing.assert_array_equal(q, [1.0, 0.0])  # cos 0, sin 0: exact
     # 1 kg at 0.5 m from a horizontal y axis, arm along x: |G| = m g l at theta = 0.
-    assert abs(robot.gravity(q)[0]) == pytest.approx(1.0 * 9.81 * 0.5)
-    assert robot.mass_matrix(q)[0, 0] == pytest.approx(0.01 + 1.0 * 0.5**2)
+    assert_recursion(abs(robot.gravity(q)[0]), 1.0 * 9.81 * 0.5, 1)
+    assert_recursion(robot.mass_matrix(q)[0, 0], 0.01 + 1.0 * 0.5**2, 1)
 
 
 # ---------------------------------------------------------------- locking
@@ -254,14 +277,15 @@ def test_locked_panda_fingers_reduce_the_model(rng):
     assert robot.locked_joints == tuple(fingers)
     full = robot.full_model
     assert full.nq == 9
-    np.testing.assert_array_equal(robot.q_home, robot.q_lock[:7])
+    np.testing.assert_array_equal(robot.q_home, robot.q_lock[:7])  # a copy: exact
     # The reduced M is the arm block of the full model's M with the fingers held at q_lock.
     data = full.createData()
     for _ in range(5):
         q_full = robot.q_lock.copy()
         q_full[:7] = pin.randomConfiguration(robot.model)
         full_mass = pin.crba(full, data, q_full)
-        assert_rel(robot.mass_matrix(q_full[:7]), full_mass[:7, :7], 1e-12)
+        # the reduced model lumps the fingers into the hand: another sum of the same inertias
+        assert_recursion(robot.mass_matrix(q_full[:7]), full_mass[:7, :7], full.nv)
 
 
 def test_lock_values_hold_the_locked_joint():
