@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tolerances import assert_at_most, rounding_tolerance
 
 from smnn_pin.plant import PayloadEvent
 from smnn_pin.scenario import Scenario, build, run
@@ -43,7 +44,7 @@ def test_practical_smnn_is_no_worse_than_ct_under_saturation(saturated, mass):
     rms_ct, rms_smnn = _rms(ct, 6.0, 10.0), _rms(smnn, 6.0, 10.0)
     # measured: 3 kg 0.38 / 0.56 against CT's 0.45 / 0.65; 4 kg 0.874 / 1.101 against 0.889 / 1.107
     assert np.all(rms_smnn <= rms_ct), (rms_smnn, rms_ct)
-    assert np.all(np.abs(smnn.tau) <= LIMIT + 1e-9)
+    assert_at_most(np.abs(smnn.tau), LIMIT, n=2, scale=LIMIT)  # scaled onto the limit: two roundings
     assert smnn.logs["fallback"][late].mean() > 0.2  # the fallback is what drives here
 
 
@@ -68,7 +69,8 @@ def test_practical_smnn_recovers_within_a_second_once_demand_drops(unsaturated, 
     [8, 9) 0.014 and 0.003 (0.011 and 0.017 without payload); the SMNN drives again by then.
     """
     result = _with_removal("smnn:practical", mass, 5.0)
-    at_limit = np.any(np.abs(result.tau) >= LIMIT - 1e-9, axis=1)
+    # at the limit: scaled onto it, up to the scaling's two roundings
+    at_limit = np.any(np.abs(result.tau) >= LIMIT - rounding_tolerance(n=2, scale=LIMIT), axis=1)
     assert at_limit[(result.t >= 2.0) & (result.t < 5.0)].mean() > 0.2  # it was saturated
     after = np.nonzero(at_limit & (result.t >= 5.0))[0]
     t_free = float(result.t[after[-1]]) if after.size else 5.0  # the last sample at the limit

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from tolerances import assert_at_most, assert_within_rounding
 
 from smnn_pin.exceptions import ConfigurationError
 from smnn_pin.scenario import Scenario, run
@@ -21,12 +22,14 @@ def measure1(sensor, t, q, v):
 def test_quantization_is_nearest_count(rng):
     sensor = JointSensor(counts_per_rev=2**16)
     r = 2 * math.pi / 2**16
-    assert sensor.resolution == pytest.approx(r, rel=0, abs=0)
+    assert sensor.resolution == r  # the same division: exact
     q = rng.uniform(-3, 3, size=(1000, 2))
     qm = np.array([sensor.quantize(x[None])[0] for x in q])
     counts = qm / r
-    np.testing.assert_allclose(counts, np.round(counts), rtol=0, atol=1e-6)
-    assert np.abs(qm - q).max() <= r / 2 + 1e-15
+    # a whole count times r, divided by r again: rounds on the counts' scale
+    assert_within_rounding(counts, np.round(counts), n=2, scale=np.abs(counts).max())
+    # at most half a count away, up to the product's and the difference's rounding on |q| <= 3
+    assert_at_most(np.abs(qm - q), r / 2, n=2, scale=3.0)
 
 
 def test_finite_difference_velocity_of_a_ramp_at_the_sample_period():
@@ -35,7 +38,8 @@ def test_finite_difference_velocity_of_a_ramp_at_the_sample_period():
     out = [measure1(sensor, k * ts, 0.1 + slope * k * ts, np.zeros(2)) for k in range(6)]
     np.testing.assert_array_equal(out[0][1], np.zeros(2))  # no predecessor at the first sample
     for _, v in out[1:]:
-        np.testing.assert_allclose(v, slope, rtol=1e-9)
+        # a difference of positions over ts: the positions' rounding (|q| <= 0.2) divided by ts
+        assert_within_rounding(v, slope, n=4, scale=0.2 / ts)
 
 
 def test_finite_difference_of_quantized_position_moves_in_counts():
@@ -43,7 +47,9 @@ def test_finite_difference_of_quantized_position_moves_in_counts():
     r, ts = 2 * math.pi / 2**16, 1e-3
     vs = [measure1(sensor, k * ts, np.array([0.05 * k * ts]), np.zeros(1))[1][0] for k in range(200)]
     steps = np.array(vs) * ts / r
-    np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)  # whole counts per sample
+    # whole counts per sample, up to the positions' rounding in counts (|q| / r)
+    assert_within_rounding(steps, np.round(steps), n=4, scale=0.05 * 0.2 / r)
+    # the counts over the window: the mean is the slope to a count per window (r / 0.2 s = 5e-4, 1 %)
     assert np.mean(vs[1:]) == pytest.approx(0.05, rel=0.05)
 
 
@@ -51,7 +57,7 @@ def test_measured_velocity_is_exact_without_noise_and_a_copy():
     sensor = JointSensor()
     q, v = np.array([0.1, 0.2]), np.array([1.0, -2.0])
     qm, vm = measure1(sensor, 0.0, q, v)
-    np.testing.assert_array_equal(qm, q)
+    np.testing.assert_array_equal(qm, q)  # passed through: exact
     np.testing.assert_array_equal(vm, v)
     vm[0] = 5.0
     assert v[0] == 1.0
@@ -60,13 +66,15 @@ def test_measured_velocity_is_exact_without_noise_and_a_copy():
 def test_noise_is_white_seeded_and_reset_reseeds():
     sensor = JointSensor(velocity_noise=0.01, seed=3)
     samples = np.array([measure1(sensor, k * 1e-3, np.zeros(2), np.zeros(2))[1] for k in range(20000)])
+    # statistics of 40000 seeded draws: the std's standard error is 1 / sqrt(2 N) = 0.35 % (3 % is
+    # 8 of them), the mean's sigma / sqrt(N) (3 of them), the lag-1 correlation's 1 / sqrt(N) = 0.007
     assert samples.std() == pytest.approx(0.01, rel=0.03)
     assert abs(samples.mean()) < 3 * 0.01 / math.sqrt(samples.size)
     lag1 = np.corrcoef(samples[1:, 0], samples[:-1, 0])[0, 1]
     assert abs(lag1) < 0.05
     sensor.reset()
     again = np.array([measure1(sensor, k * 1e-3, np.zeros(2), np.zeros(2))[1] for k in range(20000)])
-    np.testing.assert_array_equal(samples, again)
+    np.testing.assert_array_equal(samples, again)  # the same seed draws the same numbers: exact
     other = JointSensor(velocity_noise=0.01, seed=4)
     assert not np.array_equal(measure1(other, 0.0, np.zeros(2), np.zeros(2))[1], samples[0])
 
@@ -78,7 +86,8 @@ def test_low_pass_step_response_is_exact_for_a_held_input():
     np.testing.assert_array_equal(y0, np.zeros(1))  # starts on its first input
     ys = np.array([lp(np.ones(1), dt)[0] for _ in range(50)])
     k = np.arange(1, 51)
-    np.testing.assert_allclose(ys, 1 - np.exp(-2 * math.pi * 20.0 * k * dt), rtol=1e-12)
+    # y_k = 1 - (1 - alpha)^k by recursion vs by exp(): k roundings of numbers near 1
+    assert_within_rounding(ys, 1 - np.exp(-2 * math.pi * 20.0 * k * dt), n=2 * 50, scale=1.0)
 
 
 def test_sensor_low_pass_filters_the_velocity():
@@ -88,6 +97,7 @@ def test_sensor_low_pass_filters_the_velocity():
     r = np.array([measure1(raw, k * 1e-3, np.zeros(1), np.zeros(1))[1][0] for k in range(5000)])
     alpha = 1 - math.exp(-2 * math.pi * 20 * 1e-3)
     # white noise through y_k = y_{k-1} + alpha (x_k - y_{k-1}): variance ratio alpha / (2 - alpha)
+    # (an estimate from 4900 correlated samples: a few % spread, 10 % allowed)
     assert f[100:].std() / r.std() == pytest.approx(math.sqrt(alpha / (2 - alpha)), rel=0.1)
 
 
@@ -96,7 +106,7 @@ def test_config_records_everything():
         counts_per_rev=4096, velocity="fd", velocity_noise=0.02, cutoff_hz=15.0, seed=7
     ).config()
     assert cfg["counts_per_rev"] == 4096
-    assert cfg["resolution_rad"] == pytest.approx(2 * math.pi / 4096)
+    assert cfg["resolution_rad"] == 2 * math.pi / 4096  # the same division: exact
     assert cfg["velocity"] == "fd"
     assert cfg["velocity_noise"] == 0.02
     assert cfg["cutoff_hz"] == 15.0
@@ -143,7 +153,7 @@ def test_scenario_sensor_is_validated_recorded_and_deterministic():
     spec = {"counts_per_rev": 2**12, "velocity": "fd", "velocity_noise": 0.05}
     sc = Scenario(controller="ct", horizon=0.3, seed=4, sensor=spec)
     a, b = run(sc), run(sc)
-    np.testing.assert_array_equal(a.tau, b.tau)
+    np.testing.assert_array_equal(a.tau, b.tau)  # one seed, one process, one code path: the same bits
     assert a.config["sensor"] == make_sensor(spec, 4).config()
     assert a.config["sensor"]["seed"] == 4
     assert a.config["scenario"]["sensor"] == spec
