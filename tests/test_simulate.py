@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tolerances import assert_within_rounding
 
 from smnn_pin.controllers import ComputedTorque, PDGravity
 from smnn_pin.controllers.base import Controller
@@ -33,7 +34,7 @@ class ConstantTorque(Controller):
     def compute(self, t, q, v, ref):
         assert q.ndim == 2 and v.shape == (self.size, self.nv)
         self.calls += 1
-        tau = self.torque if t >= self.t_on - 1e-12 else np.zeros(self.nv)
+        tau = self.torque if t >= self.t_on - 1e-12 else np.zeros(self.nv)  # k Ts rounds; 1e-12 s << Ts
         return np.tile(tau, (len(q), 1))
 
     def log_shapes(self):
@@ -50,7 +51,11 @@ def hold(robot, qm):
 
 # ---------------------------------------------------------------- physics
 def test_zero_torque_conserves_energy(two_link):
-    """No friction and zero torque over 5 s (Ts = 1 ms, h = 0.1 ms): E constant to 1e-8 relative."""
+    """No friction and zero torque over 5 s (Ts = 1 ms, h = 0.1 ms): E constant to rounding.
+
+    RK4's own drift at this h is ~1e-13 relative, below the rounding bound of 50000 ABA steps
+    over 2 joints (n = 10 nv each): the tolerance is that bound (test_plant's, in the loop).
+    """
     q0 = np.array([0.3, 0.8])
     res = simulate(
         Plant(two_link), ConstantTorque(two_link), hold(two_link, q0), horizon=5.0, ts=1e-3, substep=1e-4
@@ -59,8 +64,9 @@ def test_zero_torque_conserves_energy(two_link):
         [two_link.kinetic_energy(q, v) + two_link.potential_energy(q) for q, v in zip(res.q, res.v)]
     )
     assert np.abs(res.q - q0).max() > 1.0
-    assert np.abs(energy - energy[0]).max() <= 1e-8 * abs(energy[0])
-    np.testing.assert_array_equal(res.tau, 0.0)
+    terms = abs(two_link.kinetic_energy(q0, np.zeros(2))) + abs(two_link.potential_energy(q0))
+    assert_within_rounding(energy, energy[0], n=50000 * 10 * 2, scale=terms, what="energy")
+    np.testing.assert_array_equal(res.tau, 0.0)  # the constant zero: exact
 
 
 def test_computed_torque_exact_model_tracks_below_1e_6(two_link):
@@ -134,7 +140,8 @@ def test_pd_gravity_holds_a_pose(two_link):
         q0=np.array([0.2, 0.0]),
     )
     assert np.abs(res.e[0]).max() > 0.3
-    assert np.abs(res.e[-1]).max() < 1e-5
+    assert np.abs(res.e[-1]).max() < 1e-5  # converged (exponentially; a modelling bound)
+    # at rest on the target tau = G + kp e + kd e', the gains' part well below 1 mN m by 3 s
     np.testing.assert_allclose(res.tau[-1], two_link.gravity(target), atol=1e-3)
 
 
@@ -144,10 +151,11 @@ def test_continuous_joint_models_simulate(continuous_urdf):
         ref = Reference(Command("sinusoid", np.full(robot.nv, 0.3), np.full(robot.nv, 3.0)))
         res = simulate(Plant(robot), ComputedTorque(robot.copy()), ref, horizon=0.5, ts=1e-3, substep=1e-4)
         assert res.q.shape == (501, robot.nq) and res.v.shape == (501, robot.nv)
-        np.testing.assert_allclose(res.q[:, 0::2] ** 2 + res.q[:, 1::2] ** 2, 1.0, atol=1e-12)
+        # integrate() keeps each (cos, sin) pair on the circle at every step: a few roundings
+        assert_within_rounding(res.q[:, 0::2] ** 2 + res.q[:, 1::2] ** 2, 1.0, n=4, scale=1.0)
         # Around 3 rad, q_m crosses +-pi: the error is taken on the manifold, not as raw angle differences.
         assert np.abs(res.e).max() < 1e-3
-        np.testing.assert_allclose(
+        np.testing.assert_allclose(  # the tracking bound just above
             robot.config_to_coords(res.q[-1]) % (2 * np.pi), res.qm[-1] % (2 * np.pi), atol=1e-3
         )
 
@@ -177,6 +185,8 @@ def test_result_contents_and_read_only(two_link):
         assert getattr(res, name).shape[0] == n
         with pytest.raises(ValueError, match="read-only"):
             getattr(res, name)[0] = 0.0
+    # exact: t is built as k Ts (the same products), the torques are constants or the clip's limits,
+    # e is q_m - q (the same subtraction)
     np.testing.assert_array_equal(res.t, np.arange(n) * 1e-3)
     np.testing.assert_array_equal(res.tau_cmd, 1.0)
     np.testing.assert_array_equal(res.tau, np.tile([0.5, 1.0], (n, 1)))  # clipped by the plant
@@ -201,8 +211,9 @@ def test_zero_order_hold_between_samples(two_link):
     q, v = res.q[0], res.v[0]
     for _ in range(10):
         q, v = plant.advance(0.0, q, v, np.full(2, 3.0), 4, 2.5e-4)
-    np.testing.assert_allclose(res.q[-1], q, atol=1e-15)
-    np.testing.assert_allclose(res.v[-1], v, atol=1e-14)
+    # same process, the same RK4 steps under the same held torque: bit for bit
+    np.testing.assert_array_equal(res.q[-1], q)
+    np.testing.assert_array_equal(res.v[-1], v)
 
 
 def test_friction_case_slows_the_free_arm(two_link):
@@ -275,7 +286,7 @@ def test_runaway_state_raises_with_partial_result(two_link):
     assert failure.reason.startswith("state reached ") and failure.reason.endswith(" (limit 1000)")
     assert res.divergence == failure.reason
     # The result stops one sample before the bad state, and every kept sample is below the limit.
-    assert res.t[-1] == pytest.approx(failure.time - 1e-3)
+    assert_within_rounding(res.t[-1], failure.time - 1e-3, n=2, scale=1.0)  # k Ts, one sample apart
     assert np.all(np.isfinite(res.q)) and np.abs(res.v).max() < 1e3
     assert res.q.shape == res.tau.shape == (len(res.t), 2)
 
@@ -284,9 +295,9 @@ def test_runaway_torque_raises_at_the_sample_it_happens(two_link):
     ctrl = ConstantTorque(two_link, torque=1e7, t_on=0.1)
     with pytest.raises(SimulationDiverged) as err:
         simulate(Plant(two_link), ctrl, hold(two_link, [0.0, 0.0]), horizon=1.0, ts=1e-3, substep=1e-4)
-    assert err.value.time == pytest.approx(0.1)
+    assert_within_rounding(err.value.time, 0.1, n=2, scale=1.0)  # k Ts
     assert err.value.reason == "controller torque reached 1e+07 N m"
-    assert err.value.result.t[-1] == pytest.approx(0.1)
+    assert_within_rounding(err.value.result.t[-1], 0.1, n=2, scale=1.0)
     assert err.value.result.tau[-1].tolist() == [1e7, 1e7]
 
 
