@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from tolerances import assert_within_rounding, rounding_tolerance
 
 from smnn_pin.controllers import SMNN, NNOnly, make_controller
 from smnn_pin.controllers.rbf import RBFEval, RBFNetwork
@@ -68,7 +69,19 @@ def test_lyapunov_cross_terms_cancel(n, k):
             + eps_t * (-d_eps) / eta[4]
         )
         expected = s_vec @ (big_e - us) - eps_t * d_eps / eta[4]
-        assert la_dot == pytest.approx(expected, rel=1e-10, abs=1e-10)
+        # the cross terms cancel in exact arithmetic; in floating point to the rounding of sums of
+        # n x k x n products, on the size of their terms (the same expression in absolute values)
+        abs_ds = (
+            np.abs(w_t) @ np.abs(ev.q)
+            + np.abs(net.W) @ (np.abs(ev.q_v) * (np.abs(v_t) @ np.abs(e)))
+            + np.abs(net.W) @ (np.abs(ev.q_m * m_t) + np.abs(ev.q_s * s_t))
+            + np.abs(big_e)
+            + np.abs(us)
+        )
+        scale = np.abs(s_vec) @ abs_ds + np.abs(eps_t * d_eps) / eta[4]
+        scale += np.sum(np.abs(w_t) * np.abs(d_w)) / eta[0] + np.sum(np.abs(v_t) * np.abs(d_v)) / eta[1]
+        scale += np.abs(m_t) @ np.abs(d_m) / eta[2] + np.abs(s_t) @ np.abs(d_s) / eta[3]
+        assert_within_rounding(la_dot, expected, n=n * k * n + 10, scale=scale, what="dLa/dt")
         # Eq. 26: with eps* >= |E|_inf the derivative is <= 0.
         eps_star = np.abs(big_e).max() + 0.1
         la_dot_bound = s_vec @ big_e - eps_star * np.abs(s_vec).sum()
@@ -85,7 +98,11 @@ def test_flipped_sign_breaks_the_identity():
     d_w = adaptation_rates(s_vec, e, net, ev, np.full(5, 45.0))[0]
     good = s_vec @ (w_t @ ev.q) - np.trace(w_t @ d_w.T) / 45.0
     bad = s_vec @ (w_t @ ev.q) + np.trace(w_t @ d_w.T) / 45.0
-    assert abs(good) < 1e-12 < abs(bad)
+    # the right sign cancels to the rounding of 2 x 20 x 2 products on their size; the wrong one
+    # leaves twice the term, a million tolerances away
+    scale = np.abs(s_vec) @ (np.abs(w_t) @ np.abs(ev.q)) + np.sum(np.abs(w_t) * np.abs(d_w)) / 45.0
+    assert_within_rounding(good, 0.0, n=2 * 20 * 2 + 4, scale=scale)
+    assert abs(bad) > 1e6 * rounding_tolerance(n=2 * 20 * 2 + 4, scale=scale)
 
 
 def _ref(n, rng):
@@ -102,17 +119,24 @@ def test_control_law_and_update_step(arm):
     e, de = ref.qm - q, ref.dqm - v
     s_vec = de + 24.0 * e  # int e = 0 at the first sample
     u = net0.evaluate(e).y + 2.0 * np.sign(s_vec)
-    np.testing.assert_allclose(tau, arm.mass_matrix(q) @ u, rtol=1e-13)
+    mass = arm.mass_matrix(q)
+    # the controller's torque map (its network may run in the compiled kernel) vs CRBA times the
+    # numpy network: the network's sums (n = 10 (n_in + k + n_out)) and 2-joint recursions, on |M| |u|
+    n_net = 10 * (2 + 20 + 2)
+    assert_within_rounding(tau, mass @ u, n=n_net + 10 * 2, scale=np.abs(mass).max() * np.abs(u).sum())
     # Next sample, 1 ms later: estimates moved by Ts times Eqs. 17-20, eps by Eq. 22.
     ts = 1e-3
     one(ctrl, ts, q, v, ref)
     d_w, d_v, d_m, d_s = adaptation_rates(s_vec, e, net0, net0.evaluate(e), ctrl.eta)
-    np.testing.assert_allclose(ctrl.net.W, net0.W + ts * d_w, rtol=1e-14)
-    np.testing.assert_allclose(ctrl.net.V, net0.V + ts * d_v, rtol=1e-14)
-    np.testing.assert_allclose(ctrl.net.m, net0.m + ts * d_m, rtol=1e-14)
-    np.testing.assert_allclose(ctrl.net.s, net0.s + ts * d_s, rtol=1e-14)
-    assert ctrl.eps == pytest.approx(2.0 + ts * 48.0 * np.abs(s_vec).sum(), rel=1e-14)
-    np.testing.assert_allclose(ctrl.int_e[0], ts * e, rtol=1e-14)
+    for got, before, rate in ((ctrl.net.W, net0.W, d_w), (ctrl.net.V, net0.V, d_v)) + (
+        (ctrl.net.m, net0.m, d_m),
+        (ctrl.net.s, net0.s, d_s),
+    ):
+        scale = np.abs(before).max() + ts * np.abs(rate).max()
+        assert_within_rounding(got, before + ts * rate, n=n_net, scale=scale)  # one Euler step of the laws
+    eps1 = 2.0 + ts * 48.0 * np.abs(s_vec).sum()
+    assert_within_rounding(ctrl.eps, eps1, n=4, scale=eps1)
+    assert_within_rounding(ctrl.int_e[0], ts * e, n=2, scale=ts * np.abs(e).max())
 
 
 def test_identity_torque_map_and_nn_only(arm):
@@ -122,11 +146,19 @@ def test_identity_torque_map_and_nn_only(arm):
     e = ref.qm - q
     s_vec = ref.dqm - v + 24.0 * e
     expected = ident.net.evaluate(e).y + 1.5 * np.sign(s_vec)
-    np.testing.assert_allclose(one(ident, 0.0, q, v, ref), expected, rtol=1e-14)
+    # the controller's network (compiled kernel or numpy) vs numpy's: sums over 2 + 20 + 2, an exp()
+    # per unit whose argument u amplifies its rounding
+    x = ident.net.V @ e
+    cond = max(1.0, float((((x - ident.net.m) / ident.net.s) ** 2).max()))
+    scale = np.abs(ident.net.W).max() * 20 + 1.5
+    assert_within_rounding(one(ident, 0.0, q, v, ref), expected, n=10 * 24, scale=scale, cond=cond)
     nn = NNOnly(arm, torque_map="identity", eps0=1.5)
-    np.testing.assert_allclose(one(nn, 0.0, q, v, ref), nn.net.evaluate(e).y, rtol=1e-14)
+    x = nn.net.V @ e
+    cond = max(1.0, float((((x - nn.net.m) / nn.net.s) ** 2).max()))
+    scale = np.abs(nn.net.W).max() * 20
+    assert_within_rounding(one(nn, 0.0, q, v, ref), nn.net.evaluate(e).y, n=10 * 24, scale=scale, cond=cond)
     one(nn, 1e-3, q, v, ref)
-    assert nn.eps == 1.5  # no robust term, no eps law
+    assert nn.eps == 1.5  # no robust term, no eps law: as set
 
 
 def test_width_guard_clamps_and_records(arm):
@@ -137,7 +169,9 @@ def test_width_guard_clamps_and_records(arm):
     ctrl.net.s[:3] = [1e-3, -1e-3, 0.7]  # one Euler step moves s by ~1e-2 at most here
     one(ctrl, 1e-3, q, v, ref)
     assert np.all(np.abs(ctrl.net.s) >= 0.3)
-    np.testing.assert_array_equal(np.abs(ctrl.net.s[:2]), [0.3, 0.3])  # clamped to s_min, sign kept
+    np.testing.assert_array_equal(
+        np.abs(ctrl.net.s[:2]), [0.3, 0.3]
+    )  # clamped to s_min (set: exact), sign kept
     assert ctrl.s_clamped_total >= 2
     assert ctrl.log_values(["s_clamped"])["s_clamped"][0] >= 2
 
