@@ -93,6 +93,7 @@ nav:
       - Robot zoo: studies/zoo.md
       - Practical SMNN: studies/practical.md
       - Sweeps: studies/sweeps.md
+      - On MuJoCo: studies/mujoco.md
       - Against the field: against-the-field.md
   - API reference:
       - Overview: api/index.md

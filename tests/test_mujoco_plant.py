@@ -184,3 +184,23 @@ def test_a_sweep_takes_the_plant_as_an_axis(tmp_path, capsys):
     for c in ("ct", "smc"):  # the paper arm under rk4: the two plants' rows agree
         a, b = float(got[("pinocchio", c)]["rms_e"]), float(got[("mujoco", c)]["rms_e"])
         assert abs(a - b) <= 1e-9 * abs(a) + 1e-15
+
+
+def test_a_raw_mujoco_loop_drives_the_control_loop_as_run_does():
+    from smnn_pin import ControlLoop
+    from smnn_pin.plants.mujoco import mujoco_model, mujoco_options
+
+    scenario = Scenario(robot="ur5", horizon=0.5, payload_time=None, disturbance_time=None)
+    loop = ControlLoop(scenario)
+    model, _ = mujoco_model(loop.robot, mujoco_options({"contacts": "off"}))
+    model.opt.timestep = scenario.substep
+    data = mujoco.MjData(model)
+    data.qpos[:] = loop.q0
+    while not loop.done:
+        data.qfrc_applied[:] = loop.step(data.time, data.qpos, data.qvel)
+        mujoco.mj_step(model, data)
+    result = loop.result()
+    assert loop.missed == 0 and result.config["control_loop"]["samples_taken"] == 501
+    ours = run(scenario.with_(plant="mujoco", mujoco={"contacts": "off"}))
+    np.testing.assert_array_equal(result.q, ours.q)  # the same MuJoCo steps in the same process
+    np.testing.assert_array_equal(result.tau, ours.tau)
