@@ -246,8 +246,8 @@ class ControlLoop:
             self._start = now
         self.missed += k - self._k - 1
         tk = self._t_list[k]
-        with np.errstate(all="ignore"):
-            tau = self._sample(k, tk, q[None], v[None], float(np.vdot(q, q) + np.vdot(v, v)))
+        # (no np.errstate here: 1-3 us a call; the state is checked before the controller runs)
+        tau = self._sample(k, tk, q[None], v[None], float(np.vdot(q, q) + np.vdot(v, v)))
         self._taken[k] = True
         self._k = k
         self._last = time.perf_counter()
