@@ -88,6 +88,7 @@ nav:
       - Your own motion: tutorials/own-motion.md
       - Choosing a controller: tutorials/choosing-a-controller.md
       - A sweep, locally and on Dask: tutorials/sweeps.md
+      - Your own loop: tutorials/own-loop.md
   - The paper: paper.md
   - Studies:
       - Robot zoo: studies/zoo.md
@@ -100,6 +101,7 @@ nav:
       - Scenario and run: api/scenario.md
       - Motion and records: api/motion.md
       - simulate: api/simulate.md
+      - ControlLoop: api/control_loop.md
       - Robot: api/robot.md
       - Plant: api/plant.md
       - Controllers: api/controllers.md

@@ -444,8 +444,10 @@ class Lockstep:
     Args:
         plants: The members' plants, batched.
         side: The members' controller side.
-        n_sub: RK4 substeps per sample; h: their size [s].
-        q0, v0: Initial states (B, nq), (B, nv).
+        n_sub: RK4 substeps per sample.
+        h: Their size [s].
+        q0: Initial configurations (B, nq).
+        v0: Initial velocities (B, nv).
     """
 
     def __init__(

@@ -75,7 +75,7 @@ def test_site_nav_lists_every_page_and_only_pages_that_exist():
         *("Scenario", "run", "simulate", "SimulationResult", "Robot", "load_robot", "Plant", "JointSensor"),
         *("Sweep", "run_sweep", "export_html", "play_live", "ComputedTorque", "PDGravity", "SMNN", "NNOnly"),
         *("PracticalSMNN", "PracticalPreset", "WeightedSMNN", "WeightedNN", "RBFNetwork"),
-        *("SlidingMode", "SlotineLi"),
+        *("SlidingMode", "SlotineLi", "ControlLoop", "SampledPlant"),
     ]
     missing = [n for n in public if not re.search(rf"^::: smnn_pin\.[\w.]*\.{n}$", api, flags=re.M)]
     assert missing == [], f"no API reference entry (docs/api/*.md) for {missing}"
