@@ -95,7 +95,12 @@ def close_figures():
 
 
 def assert_same_rows(a, b):
-    """Two sweep tables are equal row for row (wall time aside; NaN equals NaN). Tests import it."""
+    """Two sweep tables are equal row for row (wall time aside; NaN equals NaN). Tests import it.
+
+    Bit for bit: both tables come from this machine, the same code and the same libraries in this
+    test run (some rows from worker processes spawned with this environment), so equal bits are
+    the project's determinism on one machine; a stored table or another machine's never is.
+    """
     assert len(a) == len(b)
     for ra, rb in zip(a, b):
         ra = {k: v for k, v in ra.items() if k != "wall_time_s"}

@@ -8,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 from conftest import assert_same_rows
+from tolerances import rounding_tolerance
 
 from smnn_pin.cli import main
 from smnn_pin.exceptions import ConfigurationError, OptionalDependencyError
@@ -90,9 +91,11 @@ def test_table_rows_recomputed_from_single_runs(local):
 
 
 def _eq(a, b):
+    """The row's number is the test's recomputation from the single run (another order of the same
+    sums: means over up to 801 samples), to their rounding bound; NaN equals NaN."""
     if isinstance(b, float) and math.isnan(b) or (isinstance(b, np.floating) and np.isnan(b)):
         return isinstance(a, float) and math.isnan(a)
-    return a == pytest.approx(float(b), rel=1e-12, abs=0)
+    return abs(a - float(b)) <= rounding_tolerance(n=801, scale=abs(float(b)) or 1.0)
 
 
 def test_some_runs_diverge_and_some_do_not(local):
@@ -112,6 +115,7 @@ def test_summary_recomputed_from_the_rows(local):
         for name in ("rms_e", "rms_e_p2", "chattering", "peak_tau"):
             vals = [r[name] for r in ok]
             p5, med, p95 = np.percentile(vals, [5, 50, 95])
+            # the summary calls np.percentile on the same values in this process: the same bits
             assert stats[name] == {"median": med, "p5": p5, "p95": p95}
     entries = summary["by_axis"]["payload"]
     assert [(e["value"], e["controller"]) for e in entries] == [
