@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tolerances import assert_within_rounding
 
 from smnn_pin import cli
 from smnn_pin.controllers import REGISTRY, make_controller
@@ -139,6 +140,7 @@ def test_weighted_smnn_with_unit_weights_is_the_literal_law():
     sc = Scenario(robot="two_link_wai2003", controller="smnn", horizon=0.5, substep=1e-3, case=2)
     literal = run(sc)
     weighted = run(sc.with_(controller="smnn:weighted", controller_options={"weights": 1.0}))
+    # same process, and unit weights only multiply by 1.0 (exact): bit for bit
     for name in ("q", "v", "tau"):
         np.testing.assert_array_equal(getattr(weighted, name), getattr(literal, name))
     for name in literal.logs:
@@ -152,16 +154,23 @@ def test_weighted_laws_make_the_lyapunov_cross_terms_cancel(ur5, rng):
     ctrl.eps[:] = 3.0
     s_vec, e = rng.normal(size=ur5.nv), rng.normal(size=ur5.nv)
     sw = ctrl.sliding_surface(e[None], (s_vec - 2 * 12.0 * e)[None])[0]  # int e = 0: S = e' + 2 lam e = s_vec
-    np.testing.assert_allclose(sw, d * s_vec)
+    # S = e' + 2 lam e from e' and e, then weighted: a few roundings of |e'| + 24 |e|
+    s_scale = np.abs(s_vec - 24.0 * e).max() + 24.0 * np.abs(e).max()
+    assert_within_rounding(sw, d * s_vec, n=4, scale=s_scale)
     ev = ctrl.net.evaluate(e)
     evb = RBFEval(*(a[None] for a in ev))
     d_w = adaptation_rates(sw[None], e[None], ctrl.W, evb, ctrl.eta[None])[0][0]
     w_tilde = rng.normal(size=d_w.shape)
-    assert np.trace(w_tilde.T @ d_w) / ctrl.eta[0] == pytest.approx((d * s_vec) @ (w_tilde @ ev.q))
+    # sums of nv x k products both ways, on their absolute size
+    k = ev.q.size
+    abs_size = np.abs(d * s_vec) @ (np.abs(w_tilde) @ np.abs(ev.q))
+    lhs = np.trace(w_tilde.T @ d_w) / ctrl.eta[0]
+    assert_within_rounding(lhs, (d * s_vec) @ (w_tilde @ ev.q), n=2 * ur5.nv * k, scale=abs_size)
     l1 = np.abs(np.sqrt(d) * s_vec).sum()
     us = ctrl.robust_term(sw[None])[0]
-    assert s_vec @ (d * us) == pytest.approx(3.0 * l1)  # S^T D Us = eps ||D^1/2 S||_1
-    assert ctrl.eps_rate(sw[None])[0] / ctrl.eta[4] == pytest.approx(l1)  # eps' / eta5 = ||D^1/2 S||_1
+    # sums of nv terms (a sqrt each): S^T D Us = eps ||D^1/2 S||_1, eps' / eta5 = ||D^1/2 S||_1
+    assert_within_rounding(s_vec @ (d * us), 3.0 * l1, n=4 * ur5.nv, scale=3.0 * l1)
+    assert_within_rounding(ctrl.eps_rate(sw[None])[0] / ctrl.eta[4], l1, n=4 * ur5.nv, scale=l1)
 
 
 def test_weighted_smnn_logs_the_unweighted_s(ur5):
@@ -170,14 +179,16 @@ def test_weighted_smnn_logs_the_unweighted_s(ur5):
     ref = RefSample(q, q + 0.01, np.full(6, 0.1), np.zeros(6))
     ctrl.compute(0.0, q[None], np.zeros((1, 6)), RefSample(*(a[None] for a in ref)))
     logs = ctrl.log_values(ctrl.log_shapes())
-    np.testing.assert_allclose(logs["S"][0], 0.1 + 2 * 12.0 * 0.01)  # e' + 2 lam e, int e = 0
+    # e' + 2 lam e, int e = 0 (e = 0.01 from q + 0.01 - q: rounding on |q|)
+    scale = np.abs(q).max() * 24.0 + 0.34
+    assert_within_rounding(logs["S"][0], 0.1 + 2 * 12.0 * 0.01, n=4, scale=scale)
 
 
 def test_inertia_weights_and_rule_options(ur5):
     d = inertia_weights(ur5)
     m = np.diag(ur5.mass_matrix(ur5.q_home))
-    np.testing.assert_allclose(d, m / m.max())
-    assert d.max() == 1.0 and d.min() > 0
+    assert_within_rounding(d, m / m.max(), n=2, scale=1.0)  # a quotient of the same CRBA's diagonal
+    assert d.max() == 1.0 and d.min() > 0  # x / x is exactly 1
     assert rule_options(ur5) == {"weights": d.tolist()}
     assert isinstance(make_controller("nn:weighted", ur5), WeightedNN)
     assert REGISTRY["smnn:weighted"] is WeightedSMNN
@@ -200,7 +211,8 @@ def test_plant_step_rule_bounds_friction_stiffness_and_divides_ts():
     m = built.robot.mass_matrix(built.robot.q_home)
     lam = np.max(np.linalg.eigvals(np.linalg.solve(m, np.diag(b))).real)
     n = round(ZOO_TS / h)
-    assert n * h == pytest.approx(ZOO_TS) and n > 1
+    assert_within_rounding(n * h, ZOO_TS, n=2, scale=ZOO_TS)  # h = Ts / n, times n
+    assert n > 1
     assert h * lam <= STIFFNESS_MARGIN < ZOO_TS / (n - 1) * lam
     assert plant_substep(built.robot, None) == ZOO_TS
 
