@@ -23,7 +23,7 @@ def test_run_writes_metrics_and_trajectory(tmp_path, capsys):
     assert [(p["t0"], p["t1"]) for p in metrics["phases"]] == [(0.0, 1.0)]
     phase = metrics["phases"][0]
     assert len(phase["rms_error"]) == len(phase["max_abs_error"]) == 2
-    assert max(phase["max_abs_error"]) < 5e-3
+    assert max(phase["max_abs_error"]) < 5e-3  # CT's zero-order-hold error at Ts = 1 ms (a modelling bound)
     cfg = metrics["config"]
     assert (cfg["robot"], cfg["controller"]["name"], cfg["case"], cfg["seed"]) == (
         "two_link_wai2003",
@@ -35,6 +35,7 @@ def test_run_writes_metrics_and_trajectory(tmp_path, capsys):
     with np.load(out / "trajectory.npz") as data:
         assert NPZ_KEYS <= set(data.files)
         assert data["q"].shape == (1001, 2)
+        # e is this very subtraction, saved and loaded: exact
         np.testing.assert_array_equal(data["e"], data["qm"] - data["q"])
     printed = capsys.readouterr().out
     assert printed.startswith("robot two_link_wai2003  controller ct  Ts 0.001 s  h 0.0001 s")

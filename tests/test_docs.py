@@ -12,7 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
+from tolerances import rounding_tolerance
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -102,7 +102,8 @@ def test_tutorial_own_urdf_runs_shortened(tmp_path):
     for controller in ("ct", "smnn_weighted"):
         metrics = json.loads((out / controller / "metrics.json").read_text())
         assert not metrics["diverged"]
-        assert metrics["config"]["robot"].endswith("my_arm.urdf") and metrics["t_end"] == pytest.approx(2.5)
+        assert metrics["config"]["robot"].endswith("my_arm.urdf")
+        assert abs(metrics["t_end"] - 2.5) <= rounding_tolerance(n=2, scale=2.5)  # k Ts
         assert (out / controller / "trajectory.npz").stat().st_size > 10_000
     # What the page says it shows: after the payload the weighted SMNN's worst joint tracks
     # far better than CT's (67 times at 2.5 s on this machine; the SMNN's digits are chaotic,

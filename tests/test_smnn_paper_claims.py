@@ -9,6 +9,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
+from tolerances import rounding_tolerance
 
 from smnn_pin.metrics import max_abs_error, rms_error, window
 from smnn_pin.scenario import Scenario, run
@@ -91,7 +92,7 @@ def test_claim4_nn_alone_far_worse_than_smnn(runs, case):
 def test_claim5_eps_finite_monotone_s_small(runs, case, ref):
     for seed in SEEDS:
         m = runs[("smnn", case, ref, seed)]
-        assert not m["diverged"] and m["t_end"] == pytest.approx(10.0)
+        assert not m["diverged"] and abs(m["t_end"] - 10.0) <= rounding_tolerance(n=2, scale=10.0)  # k Ts
         assert not m["nan"]
         eps = m["eps"]
         assert np.all(np.isfinite(eps)) and eps[-1] < 1000, f"eps(10) = {eps[-1]}"

@@ -11,6 +11,7 @@ h = 1 ms: 148, 95 and 81, 65).
 from __future__ import annotations
 
 import pytest
+from tolerances import rounding_tolerance
 
 from smnn_pin.metrics import compute_metrics
 from smnn_pin.scenario import Scenario, run
@@ -28,7 +29,7 @@ def runs(request: pytest.FixtureRequest) -> tuple[str, dict, dict]:
 def test_paper_gain_smnn_finishes_without_divergence(runs):
     robot, _, smnn = runs
     assert not smnn["diverged"], f"{robot}: {smnn['divergence']}"
-    assert smnn["t_end"] == pytest.approx(10.0)
+    assert abs(smnn["t_end"] - 10.0) <= rounding_tolerance(n=2, scale=10.0)  # k Ts
     assert smnn["config"]["controller"]["eta"] == [45.0, 45.0, 5.0, 5.0, 48.0]
     assert smnn["config"]["scenario"]["payload_time"] == 2.0
 

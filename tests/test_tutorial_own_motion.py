@@ -18,7 +18,7 @@ def test_tutorial_runs_and_its_numbers_hold(tmp_path, capsys):
     figure = tmp_path / "circle.png"
     out = module.main(tmp_path, quick=True, figure=figure)
     printed = capsys.readouterr().out
-    assert max(out["joint"]["phases"][0]["max_abs_error"]) < 2e-3
+    assert max(out["joint"]["phases"][0]["max_abs_error"]) < 2e-3  # the tutorial's claim (CT's ZOH error)
     assert "waypoints: ruckig" in printed and "toppra" in printed
     retimed = out["waypoints"]["config"]["reference"]
     assert retimed["retiming"]["by"] == "toppra" and not out["waypoints"]["diverged"]

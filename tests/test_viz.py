@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 import psutil
 import pytest
+from tolerances import F32_EPS, assert_within_rounding, rounding_tolerance
 
 from smnn_pin.cli import main
 from smnn_pin.exceptions import OptionalDependencyError, ShapeError, ViewerError
@@ -217,7 +218,8 @@ def test_exported_html_plays_in_headless_chromium_offline(browser, paper_html, p
         caption = page.page.inner_text("#smnn-time")
     finally:
         page.close()
-    assert duration == pytest.approx(paper_result.t[-1], abs=1e-6)
+    # three.js keeps keyframe times as float32: a couple of float32 roundings of 2.5 s
+    assert abs(duration - paper_result.t[-1]) <= rounding_tolerance(n=2, scale=2.5, eps=F32_EPS)
     assert times == len(frame_indices(paper_result.t, 40)) == 101  # decimated to 40 fps
     assert page.errors == []
     assert all(url.startswith(("file:", "data:")) for url in page.requests), page.requests
@@ -256,16 +258,20 @@ def test_animation_poses_robot_at_q_and_ghost_at_qm(paper_result):
             pin.forwardKinematics(robot.model, data, q)
             pin.updateGeometryPlacements(robot.model, data, geom, gdata)
             track = clip.tracks["position"]
-            assert track.frames[i] == pytest.approx((paper_result.t[k] - paper_result.t[0]) * 20)
-            np.testing.assert_allclose(track.values[i], gdata.oMg[gid].translation, atol=1e-9)
+            # frame numbers: (t - t0) fps; positions out of the transforms of 2-joint kinematics (2 m)
+            assert_within_rounding(
+                track.frames[i], (paper_result.t[k] - paper_result.t[0]) * 20, n=2, scale=50.0
+            )
+            assert_within_rounding(track.values[i], gdata.oMg[gid].translation, n=10 * 2, scale=2.0)
     visible = clips[f"/meshcat/{PAYLOAD_NODE}"].tracks["visible"]
     times = np.array(visible.frames) / 20
     assert visible.jstype == "boolean"
+    # frame / fps rounds; 1e-9 s is far below a frame
     assert not any(v for v, t in zip(visible.values, times) if t < 2.0 - 1e-9)
     assert all(v for v, t in zip(visible.values, times) if t >= 2.0)
     # the payload rides at the end effector
     last = clips[f"/meshcat/{PAYLOAD_NODE}"].tracks["position"].values[-1]
-    np.testing.assert_allclose(last, robot.frame_position(paper_result.q[-1]), atol=1e-9)
+    assert_within_rounding(last, robot.frame_position(paper_result.q[-1]), n=10 * 2, scale=2.0)
 
 
 def test_frame_indices_decimate_to_fps():

@@ -37,11 +37,14 @@ import numpy as np
 #: Machine epsilon of float64 (2.2e-16): the relative spacing of doubles at 1.
 EPS = float(np.finfo(np.float64).eps)
 
+#: Machine epsilon of float32 (1.2e-7), for values stored as float32 on their way.
+F32_EPS = float(np.finfo(np.float32).eps)
+
 #: The least margin the suite's rule allows above a rounding bound.
 MIN_MARGIN = 1000.0
 
 
-def rounding_bound(n: float, scale: float, cond: float = 1.0) -> float:
+def rounding_bound(n: float, scale: float, cond: float = 1.0, eps: float = EPS) -> float:
     """First-order rounding error of a computation: ``n * eps * scale * cond``.
 
     Args:
@@ -49,6 +52,8 @@ def rounding_bound(n: float, scale: float, cond: float = 1.0) -> float:
         scale: Size of the quantities involved (a norm or the largest term; an array gives
             its largest magnitude); > 0.
         cond: Amplification of relative errors (condition number); >= 1.
+        eps: The precision's epsilon: float64's by default, ``F32_EPS`` for values that went
+            through float32 (a browser's animation times, meshcat's line points).
     """
     n, scale, cond = float(n), float(np.max(np.abs(scale))), float(cond)
     if not (n >= 1 and np.isfinite(n)):
@@ -57,14 +62,16 @@ def rounding_bound(n: float, scale: float, cond: float = 1.0) -> float:
         raise ValueError(f"rounding_bound: scale must be > 0 and finite, got {scale}")
     if not (cond >= 1 and np.isfinite(cond)):
         raise ValueError(f"rounding_bound: cond must be >= 1 and finite, got {cond}")
-    return n * EPS * scale * cond
+    return n * eps * scale * cond
 
 
-def rounding_tolerance(n: float, scale: float, cond: float = 1.0, margin: float = MIN_MARGIN) -> float:
+def rounding_tolerance(
+    n: float, scale: float, cond: float = 1.0, margin: float = MIN_MARGIN, eps: float = EPS
+) -> float:
     """An absolute tolerance: ``margin`` x the rounding bound (margin >= 1000, the suite's rule)."""
     if not margin >= MIN_MARGIN:
         raise ValueError(f"rounding_tolerance: margin must be >= {MIN_MARGIN:g}, got {margin}")
-    return margin * rounding_bound(n, scale, cond)
+    return margin * rounding_bound(n, scale, cond, eps)
 
 
 def _worst(gap: np.ndarray, bad: np.ndarray) -> tuple[int, ...]:
