@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from tolerances import assert_within_rounding
 
 from smnn_pin.cli import main
 from smnn_pin.exceptions import (
@@ -86,7 +87,7 @@ def test_every_robot_name_runs_finite_or_is_refused_in_one_line_naming_a_link_or
     if kind == "runs":
         assert not value.diverged, (name, value.divergence)
         assert np.all(np.isfinite(value.q)) and np.all(np.isfinite(value.tau))
-        assert value.t[-1] == pytest.approx(SHORT["horizon"])
+        assert_within_rounding(value.t[-1], SHORT["horizon"], n=2, scale=SHORT["horizon"])  # k Ts
         assert any("payload" in label for _, label in value.events), value.events  # the event happened
         return
     message = str(value)

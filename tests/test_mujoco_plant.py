@@ -15,6 +15,7 @@ import sys
 import mujoco  # the [mujoco] extra, which make installs
 import numpy as np
 import pytest
+from tolerances import assert_within_rounding
 
 from smnn_pin.cli import main
 from smnn_pin.exceptions import ConfigurationError
@@ -75,8 +76,11 @@ def test_the_plant_sits_behind_the_contract_and_holds_its_state():
         plant.step(t, tau, 1e-3)
     (qa, va), (qb, vb) = ours.state(), plant.state()
     # 5 ms of the same RK4 from the same state (atan2 and cos/sin round trips on the continuous
-    # joints): measured 2e-15; 1e-12 is a margin of 500x on rounding, far below the motion's 1e-1
-    assert np.abs(qa - qb).max() <= 1e-12 and np.abs(va - vb).max() <= 1e-12
+    # joints), two implementations of 6-joint dynamics: measured 2e-15; the rounding bound of
+    # 50 RK4 steps of them (n = 10 nv each), far below the motion's 1e-1
+    n = round(5e-3 / ours.substep) * 10 * 6
+    assert_within_rounding(qb, qa, n=n, scale=np.abs(qa).max(), what="q")
+    assert_within_rounding(vb, va, n=n, scale=np.abs(va).max(), what="v")
     assert np.abs(vb).max() > 1e-4  # it moved: the payload pulls it away from 0.9 G
     with pytest.raises(ConfigurationError, match="integer multiple"):
         plant.step(0.0, tau, 1.5e-4)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tolerances import assert_within_rounding
 
 from smnn_pin.controllers import Controller
 from smnn_pin.controllers.practical import PracticalSMNN
@@ -18,7 +19,9 @@ def test_per_joint_eps_max_caps_each_joints_robust_term(two_link):
     us = ctrl.robust_term(np.array([[1.0, 1.0], [0.1, -0.01], [-1.0, -1.0]]))
     np.testing.assert_array_equal(us, [[20.0, 5.0], [10.0, -1.0], [-20.0, -5.0]])
     # the dead-zone law: each joint's layer ends where its cap does (|S_2| - 5/100 counts)
-    assert ctrl.eps_rate(np.array([[0.1, 0.3]]))[0] == pytest.approx(48.0 * (0.3 - 0.05))
+    assert_within_rounding(
+        ctrl.eps_rate(np.array([[0.1, 0.3]]))[0], 48.0 * (0.3 - 0.05), n=4, scale=48.0 * 0.3
+    )
     assert ctrl.config()["eps_max"] == [50.0, 5.0]
     with pytest.raises(ConfigurationError, match="eps0 = 60.0 must be < eps_max"):
         PracticalSMNN(two_link, eps_max=[50.0, 5.0], eps0=60.0)

@@ -6,7 +6,7 @@ import math
 from types import SimpleNamespace
 
 import numpy as np
-import pytest
+from tolerances import assert_within_rounding
 
 from smnn_pin.batch import PERTURBATION, payload_twin, relative_change, rms_after, robustness, simulate_batch
 from smnn_pin.batch.robustness import payload_event
@@ -49,7 +49,8 @@ def test_rms_after_pools_the_joints_after_t0():
     e = np.zeros((11, 2))
     e[5:, 0], e[5:, 1] = 3.0, 4.0
     record = SimpleNamespace(t=t, e=e, nv=2, diverged=False)
-    assert rms_after(record, 0.5) == pytest.approx(math.sqrt((9 + 16) / 2), rel=1e-15)
+    want = math.sqrt((9 + 16) / 2)
+    assert_within_rounding(rms_after(record, 0.5), want, n=4, scale=want)  # a mean of squares, a sqrt
     assert math.isnan(rms_after(record, 2.0))
 
 

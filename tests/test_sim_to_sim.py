@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-import pytest
+from tolerances import assert_within_rounding
 
 from smnn_pin.cli import main
 from smnn_pin.studies.sim_to_sim import main as sim_main
@@ -13,7 +13,9 @@ from smnn_pin.studies.sim_to_sim import rms_after
 
 def test_rms_after_the_payload_weights_the_phases_by_their_length():
     row = {"phases": [[0.0, 2.0], [2.0, 6.0], [6.0, 10.0]], "rms_error": [9.0, 3.0, 4.0]}
-    assert rms_after(row) == pytest.approx((12.5) ** 0.5, rel=1e-15)
+    assert_within_rounding(
+        rms_after(row), 12.5**0.5, n=4, scale=12.5**0.5
+    )  # a weighted mean of squares, a sqrt
     assert rms_after({"phases": [[0.0, 2.0], [2.0, 3.0]], "rms_error": [1.0, None]}) is None
 
 
@@ -45,9 +47,8 @@ def test_the_zoo_takes_plants_and_refuses_unknown_ones(tmp_path, capsys):
     rows = {(r["controller"], r["plant"]): r for r in zoo["rows"]}
     assert rows[("ct", "mujoco")]["run"] == "runs/two_link_wai2003/case1/ct@mujoco"
     assert rows[("ct", "mujoco")]["status"] == "baseline"  # compared with CT on its own plant
-    assert rows[("smc", "mujoco")]["vs_ct"][0] == pytest.approx(
-        rows[("ct", "mujoco")]["rms_error"][1] / rows[("smc", "mujoco")]["rms_error"][1], rel=1e-12
-    )
+    ratio = rows[("ct", "mujoco")]["rms_error"][1] / rows[("smc", "mujoco")]["rms_error"][1]
+    assert_within_rounding(rows[("smc", "mujoco")]["vs_ct"][0], ratio, n=2, scale=ratio)  # one quotient
     assert "two_link_wai2003 (mujoco)" in (out / "zoo.md").read_text()
     assert zoo["settings"]["plants"] == ["pinocchio", "mujoco"]
     assert main([*args, "--plants", "bullet", "--out", str(tmp_path / "bad")]) == 2

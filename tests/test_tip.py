@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pinocchio as pin
 import pytest
+from tolerances import assert_within_rounding
 
 from smnn_pin.cli import main
 from smnn_pin.exceptions import ConfigurationError, FrameNameError
@@ -53,7 +54,10 @@ def test_the_controlled_joints_are_exactly_the_chain_and_the_rest_is_locked_at_h
     data = full.createData()
     pin.framesForwardKinematics(full, data, q_full)
     at_home = data.oMf[full.getFrameId(tip, pin.FrameType.BODY)].translation
-    assert np.allclose(robot.frame_position(robot.q_home), at_home, rtol=0, atol=1e-12)
+    # the reduced model's kinematics vs the full one's: recursions over the full chain (n = 10 nv)
+    assert_within_rounding(
+        robot.frame_position(robot.q_home), at_home, n=10 * full.nv, scale=np.abs(at_home).max() + 1.0
+    )
     # the reduced model's M(q) is the full one's block of the chain (Pinocchio's reduced model)
     q = robot.q_home + 0.1
     q_full = q_full.copy()
@@ -64,7 +68,8 @@ def test_the_controlled_joints_are_exactly_the_chain_and_the_rest_is_locked_at_h
     M_full = np.triu(M_full) + np.triu(M_full, 1).T
     M = robot.mass_matrix(q)
     M = np.triu(M) + np.triu(M, 1).T
-    assert np.allclose(M, M_full[np.ix_(idx, idx)], rtol=1e-12, atol=1e-14)
+    # the reduced model lumps the locked bodies together: another sum of the same inertias
+    assert_within_rounding(M, M_full[np.ix_(idx, idx)], n=10 * full.nv, scale=np.abs(M_full).max())
 
 
 def test_bad_tips_and_bases_are_refused_naming_them():
@@ -90,8 +95,11 @@ def test_a_tip_with_extra_locks_and_the_payload_at_the_tip():
     assert event.payload.frame == "left_gripper"
     # with a tip the payload rule's mass is what the chain moves, not the whole robot
     moved = sum(i.mass for i in built.robot.model.inertias[1:])
-    assert event.payload.mass == pytest.approx(0.1 * moved, rel=1e-12)
-    assert built.robot.total_mass() == pytest.approx(moved, rel=1e-12)
+    n_bodies = len(built.robot.full_model.inertias)
+    assert_within_rounding(
+        event.payload.mass, 0.1 * moved, n=n_bodies + 1, scale=0.1 * moved
+    )  # sums of masses
+    assert_within_rounding(built.robot.total_mass(), moved, n=n_bodies, scale=moved)
     assert moved < 0.5 * sum(i.mass for i in built.robot.full_model.inertias)
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tolerances import assert_within_rounding
 
 from smnn_pin.checks import effort_limits
 from smnn_pin.controllers import make_controller
@@ -67,7 +68,7 @@ def test_joints_without_an_effort_limit_are_not_limited():
     tau, scale = ctrl.scale_torque(np.where(free, 1e6, 0.5 * effort)[None])
     assert scale[0] == 1.0  # a huge torque on a joint without a limit is not scaled
     tau, scale = ctrl.scale_torque(np.where(free, 0.0, 2.0 * effort)[None])
-    assert scale[0] == pytest.approx(0.5)
+    assert_within_rounding(scale[0], 0.5, n=2, scale=1.0)  # the limit over twice itself
 
 
 @pytest.mark.parametrize(

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import psutil
 import pytest
-from tolerances import rounding_tolerance
+from tolerances import assert_within_rounding, rounding_tolerance
 
 from smnn_pin.cli import main
 from smnn_pin.controllers.gains import gains_to_options, read_gains, search_space, write_gains
@@ -127,7 +127,8 @@ def test_the_pruner_stops_only_trials_already_out_of_reach():
     e[10:20, 2:4] = 3.0  # trial 1: its error so far alone pins its objective above the bound
     pruner = PhasePruner((20,), 10, 30, (0, 0, 1, 1), upper=1.0, ts=0.1)
     bounds = pruner.bounds(20, e, np.arange(4))
-    assert bounds[0] == pytest.approx(math.sqrt(10 / 20), rel=1e-15)  # <= its final objective
+    # <= its final objective; a mean of squares and a sqrt
+    assert_within_rounding(bounds[0], math.sqrt(10 / 20), n=4, scale=1.0)
     stops = pruner(20, e, np.arange(4))
     assert sorted(stops) == [2, 3] and stops[2].startswith("pruned at 2 s")
     assert pruner(20, e, np.array([0, 1, 2])) == {}  # a trial with a stopped run is left alone
@@ -226,4 +227,4 @@ def test_python_api_and_row_objective(tmp_path):
     with pytest.raises(ConfigurationError, match="other settings"):
         tune(BASE, trials=4, out=tmp_path / "t", cases=(1,), workers=1, progress=False, resume=True)
     row = {"rms_e_p0_j0": 9.0, "rms_e_p1_j0": 3.0, "rms_e_p1_j1": 4.0, "rms_e_p0_j1": 9.0}
-    assert row_value(row, BASE, "after") == pytest.approx(math.sqrt(12.5), rel=1e-15)
+    assert_within_rounding(row_value(row, BASE, "after"), math.sqrt(12.5), n=4, scale=math.sqrt(12.5))
