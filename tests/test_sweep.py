@@ -187,9 +187,16 @@ def test_dask_local_cluster_gives_the_local_table(local, tmp_path):
 
 
 def test_unreachable_scheduler():
+    import socket
+
     pytest.importorskip("distributed")
-    with pytest.raises(SchedulerError, match="Cannot reach the Dask scheduler at tcp://127.0.0.1:9"):
-        DaskExecutor("tcp://127.0.0.1:9", timeout=1.0)
+    # a port this test holds bound but never listens on: connections are refused, and no other
+    # worker can bind it meanwhile (a fixed number could be anyone's)
+    with socket.socket() as held:
+        held.bind(("127.0.0.1", 0))
+        address = f"tcp://127.0.0.1:{held.getsockname()[1]}"
+        with pytest.raises(SchedulerError, match=f"Cannot reach the Dask scheduler at {address}"):
+            DaskExecutor(address, timeout=1.0)
 
 
 def test_plan_cuts_batches_and_keeps_unbatchable_runs_apart(monkeypatch):
