@@ -240,12 +240,26 @@ def scenario_locked_joints(scenario: Scenario) -> tuple[str, ...]:
     return default_locked_joints(scenario.robot)
 
 
+#: Lever arm [m] of the stand-in gravity load of joints that gravity never loads (see gravity_scale).
+STAND_IN_LEVER = 0.1
+#: Largest floor of g_j per unit of the joint's own inertia M_jj(q_home) [1/s^2] (see gravity_scale).
+FLOOR_PER_INERTIA = 1e5
+
+
 def gravity_scale(robot: Robot, reference: Reference, n_points: int = 41) -> np.ndarray:
     """g_j: max |G_j| along the reference's command path, floored at 10 % of the max of its kind.
 
     The floor is taken among joints of one kind, revolute (N m) or prismatic (N): a torque
     floor made from a force would give a light wrist the load of a torso lift (tiago's
     306 N torso made every arm joint's floor 30 N m, ten times its own gravity load).
+    When gravity loads no joint of a kind (a horizontal arm, a rotor about the vertical),
+    the max is a stand-in: the load of the heaviest joint's inertia M_jj(q_home) if its mass sat
+    :data:`STAND_IN_LEVER` from the axis (M_jj |g| / 0.1 m), not a fixed 1 N m that a 1e-7 kg m^2
+    rotor could not take. The floor (not a joint's own gravity load) is at most
+    :data:`FLOOR_PER_INERTIA` M_jj: a light last link under 10 % of a heavy shoulder's load
+    would be spun at 1e5 rad/s^2 by the disturbance alone. The cap keeps the floor's Case 2
+    friction 0.23 g_j / M_jj <= 2.3e4 1/s, inside RK4's stability at h = 0.1 ms, and leaves
+    every zoo arm as it was (their largest g_j / M_jj is 2.3e4, UR10's wrist).
     """
     t = np.linspace(0.0, reference.command.period, n_points)
     path = reference.command(t)
@@ -254,11 +268,15 @@ def gravity_scale(robot: Robot, reference: Reference, n_points: int = 41) -> np.
         g = np.maximum(g, np.abs(robot.gravity(robot.coords_to_config(theta))))
     prismatic = np.array(["JointModelP" in kind for kind in robot.joint_types])
     floor = np.zeros(robot.nv)
+    inertia = np.diag(robot.mass_matrix(robot.q_home))
+    g0 = float(np.linalg.norm(robot.model.gravity.linear)) or 9.81
     for kind in (prismatic, ~prismatic):
         if kind.any():
             top = g[kind].max()
-            floor[kind] = 0.1 * (top if top > 0 else 1.0)
-    return np.maximum(g, floor)
+            if not top > 0:
+                top = inertia[kind].max() * g0 / STAND_IN_LEVER
+            floor[kind] = 0.1 * top
+    return np.maximum(g, np.minimum(floor, FLOOR_PER_INERTIA * inertia))
 
 
 def generic_reference(robot: Robot, kind: str, amplitude: float, wn: float) -> Reference:

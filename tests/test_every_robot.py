@@ -46,8 +46,10 @@ SHORT = dict(controller="ct", case=2, horizon=0.2, payload_time=0.1, disturbance
 EXPECTED = {
     "so100": ("runs", ()),
     "bravo7_gripper": (UnsupportedModelError, ("bravo_finger1_link (no <inertial>)",)),
-    "tiago_dual": (ConfigurationError, ("too stiff for the RK4 step", "caster_back_left_2_joint")),
-    "tiago_no_hand": (ConfigurationError, ("too stiff for the RK4 step", "arm_7_joint", "--substep")),
+    # (non-finite at t = 0: the gravity floor of a 178-306 N torso lift and of the robot's largest
+    # load on 4e-6 kg m^2 wrists and casters made friction and disturbance no RK4 step could take)
+    "tiago_dual": ("runs", ()),
+    "tiago_no_hand": ("runs", ()),
     "tiago_pro": (UnsupportedModelError, ("mimic", "gripper_left_inner_finger_left_joint")),
     "alex_psyonic_hands": (UnsupportedModelError, ("LeftPsyonicAbilityBaseLink", "triangle inequality")),
     "baxter": (
@@ -213,13 +215,15 @@ def test_a_controlled_mimic_joint_is_refused_and_locking_it_loads(tmp_path):
 
 
 def test_a_stiff_case2_friction_is_refused_with_a_step_that_works():
+    """UR10's wrist under the Case 2 friction at h = 1 ms: h lambda = 5.5, RK4 would blow up."""
     with pytest.raises(ConfigurationError) as info:
-        build(Scenario(robot="tiago_no_hand", **SHORT))
+        build(Scenario(robot="ur10", **{**SHORT, "substep": 1e-3}))
     message = str(info.value)
+    assert "wrist_3_joint" in message and "above RK4's stability limit 2.785" in message
     step = float(re.search(r"--substep (\S+) ", message).group(1))
-    assert step < 1e-4
-    build(Scenario(robot="tiago_no_hand", **{**SHORT, "substep": 1e-3 / round(1e-3 / step)}))  # accepted
-    build(Scenario(robot="tiago_no_hand", **{**SHORT, "case": 1}))  # no friction: nothing stiff
+    assert step < 1e-3
+    build(Scenario(robot="ur10", **{**SHORT, "substep": 1e-3 / round(1e-3 / step)}))  # accepted
+    build(Scenario(robot="ur10", **{**SHORT, "substep": 1e-3, "case": 1}))  # no friction: nothing stiff
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -233,8 +237,7 @@ def test_the_cli_refuses_with_exit_2_and_one_line(tmp_path):
     proc = _cli("run", "--robot", "baxter", "--horizon", "0.1", "--out", "r", cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count("\n") == 1 and "mimic joints l_gripper_r_finger_joint" in proc.stderr
-    proc = _cli(
-        "run", "--robot", "tiago_no_hand", "--case", "2", "--horizon", "0.1", "--out", "r", cwd=tmp_path
-    )
-    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "arm_7_joint" in proc.stderr
+    flags = ["--robot", "ur10", "--case", "2", "--substep", "1e-3", "--horizon", "0.1", "--out", "r"]
+    proc = _cli("run", *flags, cwd=tmp_path)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "wrist_3_joint" in proc.stderr
     assert not (tmp_path / "r" / "metrics.json").exists()

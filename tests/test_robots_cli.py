@@ -55,7 +55,7 @@ def test_robots_json_lists_what_loads_and_why_not_and_the_tips_are_valid_tips(ca
     assert ur5["case2"] == "yes" and ur5["source"] == "example-robot-data"
     assert not baxter["loads"] and "mimic joints l_gripper_r_finger_joint" in baxter["reason"]
     assert baxter["joints"] == 19 and baxter["dof"] is None and baxter["full_dof"] == 19
-    assert tiago["loads"] and "too stiff for the RK4 step" in tiago["case2"]
+    assert tiago["loads"] and tiago["case2"] == "yes" and tiago["tips"][0] == "arm_tool_link"
     for tip in baxter["tips"][:2]:  # the arms: each loads as one chain of the tree
         assert load_robot("baxter", tip=tip).nv == 7
 
