@@ -412,13 +412,17 @@ def _with_torque_limit(scenario: Scenario, options: dict[str, Any]) -> tuple[dic
     A scenario's ``torque_limit`` is what the plant clips and, unless the controller's
     options set their own ``torque_limit`` (the two set apart explicitly), what the
     controller knows. Without either, a controller that takes a limit uses its own
-    default (the practical SMNN: the nominal model's effort limits).
+    default (the practical SMNN: the nominal model's effort limits). A controller that takes
+    ``ts`` (the practical preset's rule) gets the scenario's controller period unless its
+    options give one.
     """
     from .controllers import REGISTRY, takes_option
 
     factory = REGISTRY.get(scenario.controller)
     if factory is None or not takes_option(factory, "torque_limit"):
         return options, "none (the controller takes no torque limit)"
+    if takes_option(factory, "ts"):
+        options.setdefault("ts", scenario.ts)  # a rule that designs for the period it runs at
     if "torque_limit" in options:
         return options, "controller options"
     if scenario.torque_limit is None:

@@ -306,8 +306,10 @@ def test_target2_torque(targets):
         assert np.all(ratio <= 1.15), (key, rec["rms_tau"], ct["rms_tau"])
 
 
+# exact sensors: the URDF rule's lam = 40 (issue 24; 12 before) answers a triangle's corners with up to
+# 1.29 / 0.69 N m per sample (was 0.9 / 0.5), the sinusoid with 0.4 / 0.2 as before
 @pytest.mark.parametrize(
-    ("condition", "bound"), [("exact", (1.0, 0.5)), ("encoder_fd_noise", (15.0, 7.0)), ("all", (25.0, 12.0))]
+    ("condition", "bound"), [("exact", (1.5, 0.8)), ("encoder_fd_noise", (15.0, 7.0)), ("all", (25.0, 12.0))]
 )
 def test_target3_smoothness(targets, condition, bound):
     for key, rec in _practical(targets).items():
@@ -316,11 +318,16 @@ def test_target3_smoothness(targets, condition, bound):
 
 
 def test_target4_eps_bounded(targets):
+    """Eps stays below its projection bound; the rule (issue 24) bounds each joint, starts at half the top.
+
+    Here, 250 N m: eps_max_j = sum_k |Mbar^-1_jk| 250 (about 940 and 1980 rad/s^2 at home), eps(0) = 992.
+    """
     for key, rec in _practical(targets).items():
         assert not rec["nan"], key
-        assert rec["eps_10"] <= 150.0, (key, rec["eps_10"])
-        assert rec["eps_max"] == 300.0
-        assert rec["eps_peak"] < rec["eps_max"], (key, rec["eps_peak"])
+        top = max(rec["eps_max"])
+        assert len(rec["eps_max"]) == 2 and 900.0 < top < 2100.0, rec["eps_max"]
+        assert rec["eps_peak"] < top, (key, rec["eps_peak"])
+        assert rec["eps_10"] <= 0.75 * top, (key, rec["eps_10"])  # grew by at most half of eps(0)
 
 
 def test_target5_no_run_loses_the_arm(targets):

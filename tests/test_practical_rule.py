@@ -57,3 +57,97 @@ def test_per_joint_fallback_engages_on_the_joint_past_its_threshold(two_link, th
     for k in range(400):  # 0.4 s > FALLBACK_ENTER
         ctrl.compute(k * 1e-3, np.zeros((1, 2)), np.zeros((1, 2)), ref)
     assert bool(ctrl._in_fb[0]) is engaged
+
+
+# --------------------------------------------------------------------------- the rule
+def _three_link_light_wrist(write_urdf):
+    """Shoulder and elbow pitch (2 kg, 1 kg links), a light wrist roll (0.05 kg), limits 80/40/2 N m."""
+
+    def link(name, m, x, ixx, iyy):
+        return (
+            f"<link name='{name}'><inertial><origin xyz='{x} 0 0'/><mass value='{m}'/>"
+            f"<inertia ixx='{ixx}' ixy='0' ixz='0' iyy='{iyy}' iyz='0' izz='{iyy}'/></inertial></link>"
+        )
+
+    def joint(name, parent, child, x, axis, effort):
+        return (
+            f"<joint name='{name}' type='revolute'><parent link='{parent}'/><child link='{child}'/>"
+            f"<origin xyz='{x} 0 0'/><axis xyz='{axis}'/>"
+            f"<limit lower='-2' upper='2' effort='{effort}' velocity='3'/></joint>"
+        )
+
+    text = (
+        "<?xml version='1.0'?><robot name='arm3'><link name='base'/>"
+        + link("l1", 2.0, 0.25, 0.002, 0.04)
+        + link("l2", 1.0, 0.2, 0.001, 0.015)
+        + link("l3", 0.05, 0.02, 1e-5, 2e-5)
+        + "<link name='tip'/>"
+        + joint("shoulder", "base", "l1", 0.0, "0 1 0", 80)
+        + joint("elbow", "l1", "l2", 0.5, "0 1 0", 40)
+        + joint("wrist", "l2", "l3", 0.4, "1 0 0", 2)
+        + "<joint name='tip_joint' type='fixed'><parent link='l3'/><child link='tip'/>"
+        "<origin xyz='0.05 0 0'/></joint></robot>"
+    )
+    return write_urdf("arm3", text)
+
+
+def test_the_rule_on_a_urdf_nobody_tuned_is_the_documented_formula(write_urdf):
+    """practical_rule on a 3-link arm with a light wrist: every number from Mbar(q_home), L and Ts."""
+    import pinocchio as pin
+
+    from smnn_pin.controllers import make_controller
+    from smnn_pin.controllers.practical import practical_rule
+    from smnn_pin.robot import load_robot
+
+    path = _three_link_light_wrist(write_urdf)
+    model = pin.buildModelFromUrdf(str(path))
+    m = pin.crba(model, model.createData(), pin.neutral(model))
+    m = np.triu(m) + np.triu(m, 1).T
+    limit = np.array([80.0, 40.0, 2.0])
+    assert m[2, 2] < 1e-3 * m[0, 0]  # the wrist is light
+    g = 200.0
+    bounds = np.abs(np.linalg.inv(m)) @ limit  # eps_max_j = sum_k |Mbar^-1_jk| L_k
+    expected = {
+        "lam": min(g / 5, 0.06 / 1e-3),  # min(g / 5, 0.06 / Ts) = 40 at 1 ms
+        "eta": [45.0, 0.0, 0.0, 0.0, 48.0],
+        "eps_max": bounds,
+        "eps0": bounds.max() / 2,
+        "fallback_s": 4 * limit / (g * np.diag(m)),  # 4 L_j / (g Mbar_jj)
+        "fallback_lam": 12.0,
+        "bumpless": True,
+    }
+    robot = load_robot(str(path))
+    rule = practical_rule(robot)
+    assert sorted(rule) == sorted(expected)
+    for key, value in expected.items():
+        np.testing.assert_allclose(rule[key], value, rtol=1e-12, err_msg=key)
+    # the preset is the rule (the URDF's limits), and a scenario's limit changes it
+    cfg = make_controller("smnn:practical", robot).config()
+    np.testing.assert_allclose(cfg["eps_max"], bounds, rtol=1e-12)
+    np.testing.assert_allclose(cfg["fallback_s"], expected["fallback_s"], rtol=1e-12)
+    assert cfg["lam"] == [40.0] * 3 and cfg["fallback_lam"] == [12.0] * 3
+    assert cfg["torque_limit"] == limit.tolist()
+    assert practical_rule(robot, ts=5e-3)["lam"] == pytest.approx(12.0)  # 0.06 / Ts at 5 ms
+    assert make_controller("smnn:practical", robot, ts=5e-3).config()["lam"] == pytest.approx([12.0] * 3)
+    half = make_controller("smnn:practical", robot, torque_limit=limit / 2).config()
+    np.testing.assert_allclose(half["eps_max"], bounds / 2, rtol=1e-12)
+    # options the user gives win over the rule's
+    assert make_controller("smnn:practical", robot, lam=10.0).config()["lam"] == [10.0] * 3
+    off = make_controller("smnn:practical", robot, fallback_s=None).config()
+    assert off["fallback_s"] is None and off["bumpless"] is False
+
+
+def test_the_rule_needs_effort_limits(write_urdf):
+    from smnn_pin.controllers.practical import practical_rule
+    from smnn_pin.robot import load_robot
+
+    text = _three_link_light_wrist(write_urdf).read_text().replace("effort='2'", "effort='0'")
+    robot = load_robot(str(write_urdf("arm3_no_limit", text)))
+    with pytest.raises(ConfigurationError, match="no usable effort limits"):
+        practical_rule(robot)
+    assert practical_rule(robot, torque_limit=5.0)["fallback_s"][2] > 0  # a given limit is enough
+
+
+def test_bumpless_needs_the_adaptive_layer_and_a_fallback(two_link):
+    with pytest.raises(ConfigurationError, match="bumpless needs"):
+        PracticalSMNN(two_link, bumpless=True)

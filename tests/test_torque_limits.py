@@ -78,3 +78,13 @@ def test_joints_without_an_effort_limit_are_not_limited():
 def test_unusable_effort_limits_are_refused(effort):
     with pytest.raises(ConfigurationError, match="has no usable effort limits"):
         effort_limits(effort, "arm")
+
+
+def test_the_scenarios_period_reaches_the_practical_rule():
+    """The preset's rule designs for the scenario's Ts: lam = min(g / 5, 0.06 / Ts)."""
+    slow = build(Scenario(controller="smnn:practical", ts=5e-3))
+    assert slow.controller.config()["ts"] == 5e-3
+    assert slow.controller.config()["lam"] == pytest.approx([12.0, 12.0])
+    assert build(Scenario(controller="smnn:practical")).controller.config()["lam"] == pytest.approx(
+        [40.0, 40.0]
+    )

@@ -65,7 +65,63 @@ r"""A practical SMNN: the paper's law with the options a real arm needs (each of
 With every option at its default the controller computes exactly the literal
 law (tests check it bit-for-bit). The named preset ``practical``
 (:data:`PRESETS`, registry name ``smnn:practical``, CLI ``--preset practical``)
-switches on the combination documented in the README's "Practical SMNN".
+switches on the combination documented in the README's "Practical SMNN", with the
+numbers that differ between arms made by one rule (:func:`practical_rule`).
+
+**The preset's rule.** With the torque map $\tau = \bar M(q) U$ and $U = W Q + U_s$, a
+joint inside the layer is, in its own acceleration units, the same loop on every arm:
+with the exact inertia, $\dot e$ filtered and sampled, $\ddot e = -g S + \dots$, i.e.
+$s^3 + g s^2 + 2 \lambda g s + \lambda^2 g = 0$ plus the network. So the numbers that set
+the dynamics ($g$, $\lambda$, $\eta$) are the same on every joint of every arm; what
+differs is what a joint's torque limit allows, in those units. The rule works from the
+nominal inertia at home $\bar M = \bar M(q_{home})$ and the limits $L$ the controller
+knows (``torque_limit``; a joint without one counts as $L_k = 0$ in the sum of 4):
+
+1. $g = 200$ 1/s (``gain``, :data:`RULE_GAIN`): the $S$ loop's bandwidth, $g T_s = 0.2$ at
+   $T_s$ = 1 ms, under the 20 Hz velocity filter ($\omega_f$ = 126 1/s). Measured on the
+   zoo: $g = 300$ made UR10 Case 1 chaotic (robustness 56 %), $g = 150$ was 2-3 times
+   less accurate.
+2. $\lambda = \min(g / 5, 0.06 / T_s)$ on every joint (:data:`RULE_LAM_PER_GAIN`,
+   :data:`RULE_LAM_TS`): 40 1/s at 1 ms, where the double zero of $S$ at $-\lambda$ stays a
+   fifth of the bandwidth ($\lambda$ = 25 was 3-5 times less accurate on UR10 and xarm7,
+   Case 2, where friction dominates the light wrists); 12 1/s at 5 ms, where 40 let the
+   encoder's steps and the velocity noise through ($\lambda e$ and $\lambda^2 \int e$): 4 times
+   CT's error on the paper's arm. Not per joint: the joints differ in what their limits
+   allow, which 4 and 5 take. $T_s$ is the scenario's (option ``ts``).
+3. $\eta = (45, 0, 0, 0, 48)$ (:data:`RULE_ETA`): the output layer $W$ learns at the
+   paper's rate (Eq. 17), the hidden layer ($V$, $m$, $s$; Eqs. 18-20) keeps its random
+   initialisation. Their laws are driven by $W^T S$: on an arm whose joints need
+   $10^3$-$10^5$ rad/s$^2$ (a light wrist against friction or its payload) $W$ is large,
+   and with $\eta_2, \eta_3, \eta_4$ even at $10^{-4}$ of the paper's the RMS error after
+   2 s moved by 8 % (UR10 Case 2) when the payload mass moved by $10^{-9}$; frozen, by
+   $2 \cdot 10^{-11}$, at the same accuracy (0.026 rad there, 0.034 with them). With fixed
+   centres the network is linear in $W$, the classical RBF adaptive law.
+4. Each joint's robust bound (``eps_max`` per joint, :func:`robust_bounds`):
+   $\varepsilon_{max,j} = \sum_k \lvert (\bar M^{-1})_{jk} \rvert L_k$, the largest
+   acceleration of joint $j$ that torques within the limits give at home. Beyond it the
+   torque limit binds anyway (whole-vector scaling), so within the limits the relay never
+   acts and $U_s$ is the linear $g S$. This is what removes the chaos: the old preset's
+   bound, 300 rad/s$^2$ on every arm, was $10^{-3}$-$10^{-1}$ of what a light wrist
+   needs; $\varepsilon$ sat at it and the wrist ran on a sampled relay, where a
+   $10^{-12}$ change of the payload moved the error after 2 s by up to 430 % (so101
+   Case 2). $\varepsilon(0) = \max_j \varepsilon_{max,j} / 2$ and $\sigma = 0$: a leak
+   pulls $\varepsilon$ back to where $S$ sits on the layer's edge, the relay again.
+5. The fallback (``fallback_s`` per joint): $s_{fb,j} = 4 L_j / (g \bar M_{jj})$
+   (:data:`RULE_FALLBACK_SHARE`): it takes over when computed torque's demand exceeds the
+   limit while some $\lvert S_j \rvert$ is past $L_j / (g \bar M_{jj})$, where joint $j$'s own
+   layer term $g S_j \bar M_{jj}$ reaches its limit, or when the torque is scaled and
+   $\lvert S_j \rvert$ is four times that. (At once past $L_j / (g \bar M_{jj})$, it took a
+   triangle's corners: 0.026 rad instead of 0.015.) Its computed torque runs at
+   ``fallback_lam`` = 12 1/s (:data:`RULE_FALLBACK_LAM`, ``ct``'s own): with the SMNN's
+   $\lambda = 40$ its switching line $\dot e = -\lambda e / 2$ is too steep for what the
+   limit leaves (paper's arm at 250 N m, 4 kg: 1.38 rad on joint 2 against CT's 1.11).
+   While it drives, the integral of $e$ tracks its torque (``bumpless``): handed back
+   an integral frozen when the sliding mode was lost, $\lambda^2 \int e$ with
+   $\lambda^2 = 1600$ commanded the limit again, and the two took turns for 4 s.
+
+The torque limit itself is the nominal model's effort limits unless the scenario gives
+one (:func:`smnn_pin.scenario.build`). Measured on the zoo at the URDF's limits,
+docs/against-the-field.md.
 """
 
 from __future__ import annotations
@@ -75,6 +131,7 @@ from typing import Any, Collection
 import numpy as np
 
 from ..checks import effort_limits, positive_joint_vector
+from ..dynamics import matvec
 from ..exceptions import ConfigurationError
 from ..references import RefSample
 from ..robot import Robot
@@ -90,23 +147,107 @@ FALLBACK_HOLD = 0.5
 FALLBACK_ENTER = 0.3
 EPS_LAWS = ("paper", "deadzone")
 
+#: The rule's layer gain g [1/s] (module docstring, "The preset's rule", 1).
+RULE_GAIN = 200.0
+#: lam = min(RULE_LAM_PER_GAIN g, RULE_LAM_TS / Ts) on every joint (2).
+RULE_LAM_PER_GAIN = 0.2
+#: lam Ts at most this (2): 40 1/s at Ts = 1 ms is g / 5, 12 1/s at 5 ms.
+RULE_LAM_TS = 0.06
+#: The fallback's threshold is this many times the S at which a joint's layer term reaches its limit (5).
+RULE_FALLBACK_SHARE = 4.0
+#: The controller period the rule designs for when none is given [s] (a scenario gives its own).
+RULE_TS = 1e-3
+#: eta1..eta5: the output layer at the paper's rate, the hidden layer frozen (3).
+RULE_ETA = (45.0, 0.0, 0.0, 0.0, 48.0)
+#: eps(0) as a share of the largest joint bound (4).
+RULE_EPS0_SHARE = 0.5
+#: The fallback's computed-torque bandwidth [1/s] (5): computed torque's default.
+RULE_FALLBACK_LAM = 12.0
+
 #: Named option sets. ``practical``: boundary layer of width eps / g with g = 200 1/s,
-#: dead-zone eps law projected onto [0, 300] from eps(0) = 100, whole-vector torque
-#: scaling at the nominal model's effort limits with anti-windup, velocity through a 20 Hz low-pass, and the
-#: computed-torque fallback under saturation (``fallback_s`` = 1 rad/s).
+#: dead-zone eps law, whole-vector torque scaling at the nominal model's effort limits with
+#: anti-windup, velocity through a 20 Hz low-pass; :func:`practical_rule` adds lam, eta, the
+#: joints' bounds (eps_max, eps0) and the computed-torque fallback (fallback_s, fallback_lam).
 PRESETS: dict[str, dict[str, Any]] = {
     "practical": {
         "boundary": "adaptive",
-        "gain": 200.0,
+        "gain": RULE_GAIN,
         "eps_law": "deadzone",
-        "eps_max": 300.0,
-        "eps0": 100.0,
         "torque_limit": "urdf",
         "anti_windup": True,
         "velocity_cutoff": 20.0,
-        "fallback_s": 1.0,
     },
 }
+
+
+def known_limit(robot: Robot, torque_limit: Any) -> np.ndarray | None:
+    """The controller's torque limit (nv,) [N m] from its option (None, ``"urdf"`` or numbers).
+
+    Raises:
+        ConfigurationError: A string other than ``"urdf"``, unusable URDF limits, bad numbers.
+        ShapeError: Numbers of the wrong shape.
+    """
+    if torque_limit is None:
+        return None
+    if isinstance(torque_limit, str):
+        if torque_limit != "urdf":
+            raise ConfigurationError(
+                f'torque_limit must be None, "urdf" or numbers [N m], got "{torque_limit}"'
+            )
+        return effort_limits(robot.effort_limit, robot.name)  # inf: a joint without one
+    return positive_joint_vector(torque_limit, robot.nv, "controller torque limit")
+
+
+def robust_bounds(inertia: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    r"""Each joint's robust bound (nv,): $\sum_k \lvert (\bar M^{-1})_{jk} \rvert L_k$ [rad/s^2] (rule, 4).
+
+    Args:
+        inertia: $\bar M(q_{home})$ (nv, nv).
+        limit: $L$ (nv,) [N m]; inf (a joint without a limit) counts as 0.
+    """
+    finite = np.where(np.isfinite(limit), limit, 0.0)
+    bound = np.abs(np.linalg.inv(inertia)) @ finite
+    return np.where(bound > 0, bound, bound.max())
+
+
+def practical_rule(
+    robot: Robot, torque_limit: Any = "urdf", gain: float = RULE_GAIN, ts: float = RULE_TS
+) -> dict[str, Any]:
+    r"""The ``practical`` preset's arm-dependent options, from the nominal model (module docstring, the rule).
+
+    Args:
+        robot: The nominal robot (its inertia at ``q_home`` and its effort limits).
+        torque_limit: The limit the controller knows (as its option); None: the rule's
+            bounds use the URDF's effort limits and there is no fallback.
+        gain: The layer gain $g$ [1/s].
+        ts: The controller period $T_s$ [s] it will run at.
+
+    Returns:
+        ``lam``, ``eta``, ``eps_max`` (per joint), ``eps0`` and, with a limit,
+        ``fallback_s`` (per joint) and ``fallback_lam``.
+
+    Raises:
+        ConfigurationError: A bad limit, or no usable effort limits in the URDF.
+    """
+    g = _positive(gain, "gain", "1/s")
+    period = _positive(ts, "ts", "s")
+    limit = known_limit(robot, torque_limit)
+    budget = effort_limits(robot.effort_limit, robot.name) if limit is None else limit
+    inertia = robot.mass_matrix(robot.q_home)
+    bounds = robust_bounds(inertia, budget)
+    rule: dict[str, Any] = {
+        "lam": min(RULE_LAM_PER_GAIN * g, RULE_LAM_TS / period),
+        "eta": list(RULE_ETA),
+        "eps_max": bounds.tolist(),
+        "eps0": RULE_EPS0_SHARE * float(bounds.max()),
+    }
+    if limit is not None:
+        threshold = RULE_FALLBACK_SHARE * limit / (g * np.diag(inertia))
+        finite = np.isfinite(threshold)
+        rule["fallback_s"] = np.where(finite, threshold, threshold[finite].max()).tolist()
+        rule["fallback_lam"] = RULE_FALLBACK_LAM
+        rule["bumpless"] = True
+    return rule
 
 
 def _per_joint(value: Any, nv: int, name: str, unit: str) -> float | np.ndarray:
@@ -156,6 +297,8 @@ class PracticalSMNN(SMNN):
         fallback_s: $\max_j \left\lvert S_j \right\rvert$ > 0 [rad/s] above which a scaled sample hands
             over to the computed-torque fallback (needs ``torque_limit``), or one per joint (nv,),
             or None.
+        fallback_lam: The fallback's bandwidth $\lambda$ > 0 [1/s], scalar or (nv,) (needs
+            ``fallback_s``); default: the SMNN's ``lam``.
         **smnn_options: The options of :class:`~smnn_pin.controllers.smnn.SMNN`
             (``lam``, ``eta``, ``hidden``, ``seed``, ``torque_map``, ``eps0``, ``s_min``).
 
@@ -166,6 +309,7 @@ class PracticalSMNN(SMNN):
     """
 
     name = "smnn:custom"
+    eta_may_be_zero = True  # eta2 = eta3 = eta4 = 0 keeps the hidden layer as initialised
     member_arrays = (
         *SMNN.member_arrays,
         "_phi",
@@ -175,8 +319,11 @@ class PracticalSMNN(SMNN):
         "_eps_cap",
         "_limit",
         "_aw",
+        "_bumpless",
         "_lp_omega",
         "_fb_s",
+        "_fb_kd",
+        "_fb_kp",
     )
     state_arrays = (
         *SMNN.state_arrays,
@@ -203,8 +350,10 @@ class PracticalSMNN(SMNN):
         eps_max: Any = None,
         torque_limit: Any = None,
         anti_windup: bool = True,
+        bumpless: bool = False,
         velocity_cutoff: float | None = None,
         fallback_s: Any = None,
+        fallback_lam: Any = None,
         **smnn_options: Any,
     ):
         if boundary not in BOUNDARIES:
@@ -242,21 +391,17 @@ class PracticalSMNN(SMNN):
         self.sigma = float(sigma)
         self.eps_max = None if eps_max is None else _per_joint(eps_max, robot.nv, "eps_max", "rad/s^2")
         self.anti_windup = anti_windup
+        if not isinstance(bumpless, bool):
+            raise ConfigurationError(f"bumpless must be True or False, got {bumpless!r}")
+        if bumpless and (boundary != "adaptive" or fallback_s is None):
+            raise ConfigurationError('bumpless needs boundary "adaptive" and a fallback (fallback_s)')
+        self.bumpless = bumpless
         self.velocity_cutoff = (
             None if velocity_cutoff is None else _positive(velocity_cutoff, "velocity_cutoff", "Hz")
         )
         self._lp_omega = None if self.velocity_cutoff is None else LowPass(self.velocity_cutoff).omega
-        self._limit: np.ndarray | None = None
-        if torque_limit is not None:
-            if isinstance(torque_limit, str):
-                if torque_limit != "urdf":
-                    raise ConfigurationError(
-                        f'torque_limit must be None, "urdf" or numbers [N m], got "{torque_limit}"'
-                    )
-                limit = effort_limits(robot.effort_limit, robot.name)  # inf: a joint without one
-            else:
-                limit = positive_joint_vector(torque_limit, robot.nv, "controller torque limit")
-            self._limit = limit[None]
+        limit = known_limit(robot, torque_limit)
+        self._limit: np.ndarray | None = None if limit is None else limit[None]
         self._sigma = np.array([self.sigma])  # before SMNN's __init__, whose reset() reads it
         super().__init__(robot, **smnn_options)
         self.fallback_s = (
@@ -266,6 +411,13 @@ class PracticalSMNN(SMNN):
             raise ConfigurationError("fallback_s needs a torque_limit (the fallback is for saturation)")
         # NaN: off; (1,) for one threshold, (1, nv) for one per joint
         self._fb_s = _member_row(np.nan if self.fallback_s is None else self.fallback_s)
+        if fallback_lam is not None and self.fallback_s is None:
+            raise ConfigurationError("fallback_lam needs fallback_s (it is the fallback's bandwidth)")
+        self.fallback_lam = self.lam
+        if fallback_lam is not None:
+            self.fallback_lam = positive_joint_vector(fallback_lam, robot.nv, "fallback_lam")
+        self._fb_kd = 2.0 * self.fallback_lam[None]  # the fallback's computed torque (Eq. 34)
+        self._fb_kp = self.fallback_lam[None] ** 2
         top = None if self.eps_max is None else float(np.max(self.eps_max))
         if top is not None and self.eps0 >= top:
             raise ConfigurationError(f"eps0 = {self.eps0} must be < eps_max = {self.eps_max}")
@@ -276,6 +428,7 @@ class PracticalSMNN(SMNN):
         # joint j's robust term is bounded by min(eps, eps_max_j) (only when eps_max is per joint)
         self._eps_cap = self.eps_max[None] if isinstance(self.eps_max, np.ndarray) else None
         self._aw = np.array([anti_windup])
+        self._bumpless = np.array([bumpless])
 
     def stack_key(self) -> tuple[Any, ...]:
         """SMNN's key plus which options are on (their values may differ between members)."""
@@ -405,7 +558,7 @@ class PracticalSMNN(SMNN):
     ) -> np.ndarray:
         """The torques (B, nv) after the fallback's switch (module docstring); freezes the laws it drives."""
         assert self._limit is not None
-        tau_ct = computed_torque(self.dynamics, q, v, e, de, ref.ddqm, self._kd, self._kp)
+        tau_ct = computed_torque(self.dynamics, q, v, e, de, ref.ddqm, self._fb_kd, self._fb_kp)
         limit = self._limit  # a member array: (B, nv), the shape of tau
         ct_saturated = (np.abs(tau_ct) > limit).any(axis=1)
         if not (ct_saturated.any() or self._in_fb.any() or (self._scale < 1.0).any()):
@@ -432,7 +585,36 @@ class PracticalSMNN(SMNN):
         self._frozen = self._frozen | drive
         tau = tau.copy()
         tau[drive] = np.clip(tau_ct[drive], -limit[drive], limit[drive])
+        track = drive & self._bumpless
+        if track.any():
+            self._track_fallback(track, tau, e, de)
         return tau
+
+    def torque(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        r"""SMNN's torque map; keeps this sample's $\bar M(q)$ when a member tracks the fallback."""
+        if self.torque_map != "nominal" or not self._bumpless.any():
+            return super().torque(q, u)
+        self._mbar = self.dynamics.mass_matrix(q)
+        return matvec(self._mbar, u)
+
+    def _track_fallback(self, rows: np.ndarray, tau: np.ndarray, e: np.ndarray, de: np.ndarray) -> None:
+        r"""Back-calculate members' ``rows`` integral of $e$: their law then gives the fallback's torque.
+
+        $S^* = \operatorname{clip}((\bar M^{-1} \tau_{fb} - W Q) / g)$ within each joint's layer, and
+        $\int e = (S^* - \dot e - 2 \lambda e) / \lambda^2$: when the SMNN gets the arm back its torque
+        starts where the fallback's was (``bumpless``), instead of from an integral frozen at the
+        moment it lost the sliding mode (which, with $\lambda^2$ = 1600, commanded the limit again).
+        """
+        if self.torque_map == "nominal":
+            u_fb = np.linalg.solve(self._mbar[rows], tau[rows][..., None])[..., 0]
+        else:
+            u_fb = tau[rows]
+        gain = self._gain[rows, None]
+        bound = np.broadcast_to(self.joint_bound(), tau.shape)[rows] / gain
+        s_star = np.clip((u_fb - self._last_y[rows]) / gain, -bound, bound)
+        self.int_e[rows] = (s_star - de[rows] - self._kd[rows] * e[rows]) / self._kp[rows]
+        self._last_s = self._last_s.copy()
+        self._last_s[rows] = s_star
 
     def _advance(self, dt: float) -> None:
         r"""As :meth:`SMNN._advance`, then $\varepsilon$ projected onto $[0, \varepsilon_{max}]$."""
@@ -466,8 +648,10 @@ class PracticalSMNN(SMNN):
             torque_limit=None if self._limit is None else self._limit[0].tolist(),
             torque_scaling="whole vector" if self._limit is not None else None,
             anti_windup=self.anti_windup,
+            bumpless=self.bumpless,
             velocity_cutoff=self.velocity_cutoff,
             fallback_s=_plain(self.fallback_s),
+            fallback_lam=None if self.fallback_s is None else self.fallback_lam.tolist(),
         )
         return cfg
 
@@ -493,9 +677,29 @@ class PracticalPreset(PracticalSMNN):
         Gain("fallback_s", 0.1, 10.0, doc="|S| above which the fallback drives [rad/s]"),
     )
 
-    def __init__(self, robot: Robot, **options: Any):
-        super().__init__(robot, **{**PRESETS[self.preset], **options})
+    def __init__(self, robot: Robot, ts: float = RULE_TS, **options: Any):
+        preset = PRESETS[self.preset]
+        limit = options.get("torque_limit", preset["torque_limit"])
+        rule = practical_rule(robot, limit, options.get("gain", preset["gain"]), ts)
+        self.ts = float(ts)
+        if options.get("fallback_s", rule.get("fallback_s")) is None:
+            rule.pop("fallback_lam", None)  # no fallback: no fallback bandwidth, nothing to track
+            rule.pop("bumpless", None)
+        self.rule = rule
+        super().__init__(robot, **{**preset, **rule, **options})
 
     def config(self) -> dict[str, Any]:
-        """The configuration, with the preset's name."""
-        return {**super().config(), "preset": self.preset}
+        """The configuration, with the preset's name and what its rule made (:func:`practical_rule`)."""
+        return {
+            **super().config(),
+            "preset": self.preset,
+            "ts": self.ts,
+            "rule": {
+                "made": sorted(self.rule),
+                "from": "Mbar(q_home) and the known torque limit L (smnn_pin.controllers.practical)",
+                "lam": "min(g / 5, 0.06 / Ts)",
+                "eta": "(45, 0, 0, 0, 48): hidden layer frozen",
+                "eps_max": "sum_k |Mbar^-1_jk| L_k (per joint); eps0 = max_j eps_max_j / 2",
+                "fallback_s": "4 L_j / (g Mbar_jj); fallback_lam = 12; bumpless",
+            },
+        }

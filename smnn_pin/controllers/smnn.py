@@ -66,17 +66,20 @@ PAPER_ETA = (45.0, 45.0, 5.0, 5.0, 48.0)
 TORQUE_MAPS = ("nominal", "identity")
 
 
-def check_eta(eta: Any) -> np.ndarray:
-    """Five positive finite learning rates (eta1..eta5).
+def check_eta(eta: Any, zero_ok: bool = False) -> np.ndarray:
+    """Five finite learning rates (eta1..eta5), each > 0 (or >= 0 with ``zero_ok``: 0 freezes that law).
 
     Raises:
         ShapeError: Not five numbers.
-        ConfigurationError: Not finite or not positive.
+        ConfigurationError: Not finite, or not positive (negative with ``zero_ok``).
     """
     arr = np.atleast_1d(np.asarray(eta, dtype=float))
     if arr.shape != (5,):
         raise ShapeError("eta (eta1..eta5)", (5,), arr.shape)
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+    if zero_ok:
+        if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+            raise ConfigurationError(f"eta1..eta5 must be finite and >= 0, got {arr.tolist()}")
+    elif not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise ConfigurationError(f"eta1..eta5 must be finite and > 0, got {arr.tolist()}")
     return arr
 
@@ -148,6 +151,8 @@ class SMNN(Controller):
         ),
         Gain("hidden", 3, 30, log=False, integer=True, valid=(1, 1000), doc="hidden neurons"),
     )
+    #: Whether a learning rate may be 0 (that law frozen); the literal law needs all five > 0.
+    eta_may_be_zero = False
     #: Whether the robust term Us = eps sgn(S) is used (False for the NN-only ablation).
     robust = True
     member_arrays: tuple[str, ...] = ("_kd", "_kp", "_eta", "_seed", "_eps0", "_s_min")
@@ -169,7 +174,7 @@ class SMNN(Controller):
     ):
         super().__init__(robot)
         self.lam = positive_joint_vector(lam, self.nv, "lam")
-        self.eta = check_eta(eta)
+        self.eta = check_eta(eta, zero_ok=self.eta_may_be_zero)
         if isinstance(hidden, bool) or not isinstance(hidden, (int, np.integer)) or hidden < 1:
             raise ConfigurationError(f"hidden must be an integer >= 1, got {hidden!r}")
         self.hidden = int(hidden)
