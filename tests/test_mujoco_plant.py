@@ -51,6 +51,17 @@ def test_ct_on_ur5_agrees_with_the_pinocchio_plant_through_payload_and_disturban
     assert np.abs(real.q - res.q).max() > 1e-7
 
 
+@pytest.mark.parametrize(
+    "robot, tip", [("panda", None), ("panda", "panda_link5")], ids=["fingers", "tip: two arm joints too"]
+)
+def test_welded_joints_agree_too(robot, tip):
+    # panda: its locked fingers (prismatic, one at 0.001 m, a mimic pair) welded in MuJoCo; with a
+    # tip, panda_joint6 and 7 (revolute, at 1.5707 and 0.785398 rad) as well
+    gap, res = fidelity_gap(Scenario(robot=robot, tip=tip, controller="ct", **SHORT))
+    assert gap <= 1e-9
+    assert "panda_finger_joint1" in res.config["model"]["locked_joints"]
+
+
 def test_the_paper_arm_runs_with_a_bounded_inertia_on_its_point_masses():
     gap, res = fidelity_gap(Scenario(controller="ct", case=1, **SHORT))
     assert gap <= 1e-9
