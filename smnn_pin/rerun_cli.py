@@ -33,6 +33,12 @@ def cmd_rerun(args: argparse.Namespace) -> int:
     read_config(path)  # a clear error before any work
     old = json.loads(path.read_text())
     result = rerun(path)
+    if "control_loop" in old.get("config", {}):
+        print(
+            "note: this run was driven from a loop of its own (ControlLoop.step); rerun repeats its "
+            f"scenario on the scenario's plant ({result.config['scenario'].get('plant', 'pinocchio')}), "
+            "so the metrics differ by what that loop's plant did differently"
+        )
     out = Path(args.out) if args.out else path.parent / "rerun"
     metrics = save_result(result, out)
     print(format_summary(metrics))

@@ -196,3 +196,26 @@ def test_divergence_stops_the_loop_with_the_partial_result():
     assert loop.result().diverged
     with pytest.raises(SimulationDiverged):
         loop.step(3e-3, q, v)
+
+
+def test_rerun_of_an_own_loop_says_what_it_repeats(tmp_path, capsys):
+    """A result of ControlLoop.step saves like run()'s; rerun repeats its scenario on the scenario's plant."""
+    from smnn_pin.cli import main
+    from smnn_pin.results import load_trajectory, save_result
+
+    scenario = Scenario(controller="smc", horizon=0.2, payload_time=0.1, disturbance_time=None)
+    loop = ControlLoop(scenario)
+    plant = loop.make_plant()
+    plant.reset(loop.q0, loop.v0)
+    for k, t in enumerate(loop.times):  # a plant that never gets the payload: another run than run()'s
+        tau = loop.step(t, *plant.state())
+        if k < loop.n:
+            plant.step(t, tau, loop.ts)
+    own = loop.result()
+    assert own.events == [(0.1, "payload 1 kg at tip2")]  # recorded from the schedule, for the phases
+    metrics = save_result(own, tmp_path / "own")
+    assert len(metrics["phases"]) == 2 and load_trajectory(tmp_path / "own").config["control_loop"]
+    assert main(["rerun", str(tmp_path / "own")]) == 0
+    printed = capsys.readouterr().out
+    assert "driven from a loop of its own (ControlLoop.step)" in printed and "(pinocchio)" in printed
+    assert "largest difference from the recorded metrics" in printed  # the payload acts in the rerun
