@@ -219,3 +219,19 @@ def test_rerun_of_an_own_loop_says_what_it_repeats(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "driven from a loop of its own (ControlLoop.step)" in printed and "(pinocchio)" in printed
     assert "largest difference from the recorded metrics" in printed  # the payload acts in the rerun
+
+
+def test_the_three_drivers_stop_alike_on_divergence():
+    """The state passes the divergence limit: run()'s Lockstep, the contract's driver and step() agree."""
+    scenario = Scenario(controller="ct", horizon=1.0, payload_time=None, disturbance_time=None)
+    lockstep = ControlLoop(scenario, divergence_limit=0.9)  # the 1 rad sinusoid crosses 0.9 rad
+    want = lockstep.run(lockstep.make_plant())
+    assert want.diverged and "state reached" in want.divergence and lockstep.stopped is not None
+    contract = ControlLoop(scenario, divergence_limit=0.9)
+    assert_same_run(contract.run(Wrapped(contract.make_plant())), want)
+    stepped = ControlLoop(scenario, divergence_limit=0.9)
+    with pytest.raises(SimulationDiverged) as err:
+        own_loop(stepped, stepped.make_plant())
+    # detected at the sample after the last one kept
+    assert err.value.time == lockstep.stopped.time == stepped.times[len(want.t)]
+    assert_same_run(err.value.result, want)
