@@ -451,31 +451,11 @@ def _check_model(model: pin.Model, name: str) -> None:
 
 def _links_without_inertia(urdf_path: Path | None) -> dict[str, str]:
     """URDF link name -> what its inertial data lacks (no ``<inertial>``, or zero mass and inertia)."""
-    import xml.etree.ElementTree as ET
-
-    out: dict[str, str] = {}
-    if urdf_path is None or not Path(urdf_path).is_file():
-        return out
-    try:
-        root = ET.parse(urdf_path).getroot()
-    except ET.ParseError:
-        return out
-    for link in root.iter("link"):
-        inertial = link.find("inertial")
-        if inertial is None:
-            out[link.get("name", "")] = "no <inertial>"
-        else:
-            mass = inertial.find("mass")
-            inertia = inertial.find("inertia")
-            try:
-                m = float(mass.get("value", "0")) if mass is not None else 0.0
-                values = (
-                    [float(inertia.get(k, "0")) for k in ("ixx", "iyy", "izz")] if inertia is not None else []
-                )
-            except ValueError:
-                continue
-            if m <= 0 and not any(values):
-                out[link.get("name", "")] = "mass 0 and no inertia"
+    facts = _urdf_facts(urdf_path)
+    out = {link: "no <inertial>" for link in facts.no_inertial}
+    for link, (mass, inertia) in facts.inertials.items():
+        if mass <= 0 and not np.any(np.diag(inertia)):
+            out[link] = "mass 0 and no inertia"
     return out
 
 
@@ -549,12 +529,13 @@ class _UrdfFacts:
     inertials: dict[str, tuple[float, np.ndarray]]  # link -> (mass, 3x3 rotational inertia)
     unreadable: dict[str, str]  # link -> what could not be read
     mimic: dict[str, str]  # mimic joint -> the joint it mimics
+    no_inertial: list[str]  # links without <inertial>, in the file's order
 
 
 def _urdf_facts(urdf_path: Path | None) -> _UrdfFacts:
     import xml.etree.ElementTree as ET
 
-    facts = _UrdfFacts({}, {}, {})
+    facts = _UrdfFacts({}, {}, {}, [])
     if urdf_path is None or not Path(urdf_path).is_file():
         return facts
     try:
@@ -564,6 +545,7 @@ def _urdf_facts(urdf_path: Path | None) -> _UrdfFacts:
     for link in root.iter("link"):
         name, inertial = link.get("name", ""), link.find("inertial")
         if inertial is None:
+            facts.no_inertial.append(name)
             continue
         mass, inertia = inertial.find("mass"), inertial.find("inertia")
         try:
