@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 from typing import Any, Sequence
 
 import pinocchio as pin
@@ -53,9 +54,10 @@ def describe_robot(name: str) -> dict[str, Any]:
     from .scenario import Scenario, build, default_locked_joints
 
     locks = default_locked_joints(name)
+    source = "shipped" if name in shipped_robots() else "example-robot-data"
     out: dict[str, Any] = {
         "name": name,
-        "source": "shipped" if name in shipped_robots() else "example-robot-data",
+        "source": source if name in shipped_robots() or name in example_robot_data_arms() else "file",
         "default_locks": list(locks),
     }
     try:
@@ -71,7 +73,11 @@ def describe_robot(name: str) -> dict[str, Any]:
         else:
             from .robot import ROBOTS_DIR
 
-            full = pin.buildModelFromUrdf(str(ROBOTS_DIR / f"{name}.urdf"))
+            path = ROBOTS_DIR / f"{name}.urdf" if name in shipped_robots() else Path(name)
+            try:
+                full = pin.buildModelFromUrdf(str(path))
+            except (ValueError, RuntimeError):  # a file Pinocchio cannot parse: nothing to list
+                full = pin.Model()
     out["joints"] = full.njoints - 1
     out["joint_names"] = [full.names[i] for i in range(1, full.njoints)]
     out["full_dof"] = full.nv
@@ -118,9 +124,11 @@ def add_cli(subparsers: Any) -> None:
         description="Load every robot --robot accepts (the URDFs shipped in robots/ and the fixed-base "
         "example-robot-data models), as `smnn-pin run --robot NAME` does (grippers locked by default), "
         "and list its joints, degrees of freedom, the tips of its tree (links for --tip) and whether it "
-        "loads; a refusal's reason follows the table. Robots loaded from a URDF path are not listed.",
+        "loads; a refusal's reason follows the table. Give URDF paths as names to see your own.",
     )
-    p.add_argument("names", nargs="*", help="only these robots, with every tip and joint")
+    p.add_argument(
+        "names", nargs="*", help="only these robots (names or URDF paths), with every tip and joint"
+    )
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
     p.set_defaults(func=cmd_robots)
 
@@ -132,7 +140,7 @@ def cmd_robots(args: argparse.Namespace) -> int:
 
     valid = shipped_robots() + example_robot_data_arms()
     for name in args.names:
-        if name not in valid:
+        if name not in valid and not name.endswith(".urdf") and not Path(name).is_file():
             raise RobotNotFoundError(name, valid)
     rows = [describe_robot(n) for n in (args.names or valid)]
     if args.json:

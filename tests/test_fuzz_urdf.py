@@ -211,6 +211,12 @@ def test_the_generator_makes_both_outcomes(tmp_path):
     )
     bad = LinkSpec(-1.0, (0.01, 0.01, 0.01))
     assert check(RobotSpec((bad,), (joint,)), tmp_path) == "refused"
+    # the CLI's side of a refusal: exit 2 and the one line
+    from smnn_pin.cli import main
+
+    path = tmp_path / "refused.urdf"
+    path.write_text(urdf_text(RobotSpec((bad,), (joint,))))
+    assert main(["run", "--robot", str(path), "--horizon", "0.3", "--out", str(tmp_path / "o")]) == 2
 
 
 # ------------------------------------------------- what hypothesis found (named regression cases)

@@ -71,3 +71,16 @@ def test_robots_table_has_every_name_and_the_refusals_below(capsys):
     assert any(line.startswith("baxter: Robot baxter cannot be simulated") for line in lines)
     assert main(["robots", "no_such_robot"]) == 2
     assert 'Robot "no_such_robot" is neither' in capsys.readouterr().err
+
+
+def test_robots_takes_a_urdf_path_and_says_why_it_does_not_load(tmp_path, capsys):
+    path = _two_arms(tmp_path)
+    assert main(["robots", str(path), "--json"]) == 0
+    (row,) = json.loads(capsys.readouterr().out)
+    assert row["source"] == "file" and row["loads"] and row["tips"] == ["left_tool", "right_tool"]
+    bad = tmp_path / "bad.urdf"
+    bad.write_text(path.read_text().replace("<mass value='1'/>", "<mass value='-1'/>", 1))
+    assert main(["robots", str(bad)]) == 0
+    out = capsys.readouterr().out
+    assert "bad.urdf: Robot bad cannot be simulated: link torso: negative mass -1 kg" in out
+    assert "left_tool, right_tool" in out  # the tree is listed even though it does not load
