@@ -95,6 +95,7 @@ nav:
       - Practical SMNN: studies/practical.md
       - Sweeps: studies/sweeps.md
       - On MuJoCo: studies/mujoco.md
+      - Tuning: studies/tuning.md
       - Against the field: against-the-field.md
   - API reference:
       - Overview: api/index.md
@@ -107,6 +108,7 @@ nav:
       - Controllers: api/controllers.md
       - Sensors: api/sensors.md
       - Sweeps: api/sweep.md
+      - Tuning: api/tune.md
       - Results and metrics: api/results.md
       - Animation (viz): api/viz.md
   - Development: development.md

@@ -228,3 +228,17 @@ def test_python_api_and_row_objective(tmp_path):
         tune(BASE, trials=4, out=tmp_path / "t", cases=(1,), workers=1, progress=False, resume=True)
     row = {"rms_e_p0_j0": 9.0, "rms_e_p1_j0": 3.0, "rms_e_p1_j1": 4.0, "rms_e_p0_j1": 9.0}
     assert_within_rounding(row_value(row, BASE, "after"), math.sqrt(12.5), n=4, scale=math.sqrt(12.5))
+
+
+def test_sweep_takes_a_gains_file(tmp_path):
+    from smnn_pin.cli import build_parser
+    from smnn_pin.studies.sweep import sweep_from_args
+
+    path = write_gains(tmp_path / "g.toml", "smnn:practical", {"lam": 7.5, "eta2": 3.0}, {})
+    args = build_parser().parse_args(["sweep", "--gains", str(path), "--seeds", "0,1", "--out", "x"])
+    sweep = sweep_from_args(args)
+    assert sweep.base.controller == "smnn:practical"
+    assert sweep.base.controller_options == {"lam": 7.5, "eta": [45.0, 3.0, 5.0, 5.0, 48.0]}
+    args = build_parser().parse_args(["sweep", "--gains", str(path), "--controller", "ct", "--out", "x"])
+    with pytest.raises(ConfigurationError, match='is for controller "smnn:practical", not "ct"'):
+        sweep_from_args(args)
