@@ -57,7 +57,10 @@ def main() -> None:
     p.add_argument("--trials", type=int, default=30)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--robots", default=",".join(ROBOTS))
+    p.add_argument("--controllers", default=",".join(CONTROLLERS))
+    p.add_argument("--tune-cases", default="2", help="cases the tune sees (default 2; seed 0 always)")
     args = p.parse_args()
+    tune_cases = tuple(int(c) for c in args.tune_cases.split(","))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "study.json"
@@ -67,7 +70,7 @@ def main() -> None:
         if "ct" not in entry:
             entry["ct"] = {"eval": evaluate(base(robot, "ct"), args.workers)}
             path.write_text(json.dumps(study, indent=1))
-        for controller in CONTROLLERS:
+        for controller in args.controllers.split(","):
             if controller in entry:
                 continue
             start = time.perf_counter()
@@ -75,7 +78,7 @@ def main() -> None:
                 base(robot, controller),
                 trials=args.trials,
                 out=out / f"{robot}-{controller.replace(':', '_')}",
-                cases=(2,),
+                cases=tune_cases,
                 seeds=(0,),
                 workers=args.workers,
                 progress=False,
@@ -86,6 +89,7 @@ def main() -> None:
             tuned = base(robot, controller).with_(controller_options=gains_to_options(controller, gains))
             entry[controller] = {
                 "trials": res.finished,
+                "tune_cases": list(tune_cases),
                 "counts": res.counts,
                 "tune_wall_s": wall,
                 "objective": res.best["value"] if res.best else None,
