@@ -133,6 +133,21 @@ class PayloadEvent:
         return {"t": self.t, "payload": None if self.payload is None else self.payload.to_dict()}
 
 
+
+def initial_state(q0: np.ndarray, v0: np.ndarray | None, nq: int, nv: int) -> tuple[np.ndarray, np.ndarray]:
+    """A plant's initial state as float copies: q0 (nq,) and v0 (nv,), v0 zero when None.
+
+    Raises:
+        ShapeError: q0 or v0 of the wrong size.
+    """
+    q = np.array(q0, dtype=float)
+    v = np.zeros(nv) if v0 is None else np.array(v0, dtype=float)
+    if q.shape != (nq,):
+        raise ShapeError("q0", (nq,), q.shape)
+    if v.shape != (nv,):
+        raise ShapeError("v0", (nv,), v.shape)
+    return q, v
+
 class Plant:
     """The simulated (true) system, behind the plant contract :class:`~smnn_pin.plants.SampledPlant`.
 
@@ -218,13 +233,7 @@ class Plant:
         if q0 is None:
             self._q = self._v = None
             return
-        q = np.array(q0, dtype=float)
-        v = np.zeros(self.nv) if v0 is None else np.array(v0, dtype=float)
-        if q.shape != (self.nq,):
-            raise ShapeError("q0", (self.nq,), q.shape)
-        if v.shape != (self.nv,):
-            raise ShapeError("v0", (self.nv,), v.shape)
-        self._q, self._v = q, v
+        self._q, self._v = initial_state(q0, v0, self.nq, self.nv)
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """The state (q (nq,), v (nv,)) now, as copies.

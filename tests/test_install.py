@@ -107,6 +107,12 @@ def _run(venv: Path, args: list[str], cwd: Path, **env: str) -> subprocess.Compl
     )
 
 
+def _pip_reinstall(python: Path, wheel: Path) -> subprocess.CompletedProcess[str]:
+    """Replace the installed smnn_pin by ``wheel`` (its requirements are already there)."""
+    args = ["-m", "pip", "install", "-q", "--force-reinstall", "--no-deps", str(wheel)]
+    return subprocess.run([str(python), *args], capture_output=True, text=True)
+
+
 def _site_packages(venv: Path) -> Path:
     rel = Path(sysconfig.get_path("purelib")).relative_to(sysconfig.get_path("data"))
     return venv / rel
@@ -175,37 +181,11 @@ def test_without_a_compiler_the_install_succeeds_and_runs_numpy(venv, wheels, tm
     assert info["kernels"] is False and info["reason"], info
     python = venv / "bin" / "python"
     try:
-        swap = subprocess.run(
-            [
-                str(python),
-                "-m",
-                "pip",
-                "install",
-                "-q",
-                "--force-reinstall",
-                "--no-deps",
-                str(wheels["numpy"]),
-            ],
-            capture_output=True,
-            text=True,
-        )
+        swap = _pip_reinstall(python, wheels["numpy"])
         assert swap.returncode == 0, swap.stderr[-3000:]
         proc = _run(venv, ["run", "--horizon", "0.2", "--out", "run"], cwd=tmp_path)
     finally:  # the compiled wheel back, for the other tests of this module
-        subprocess.run(
-            [
-                str(python),
-                "-m",
-                "pip",
-                "install",
-                "-q",
-                "--force-reinstall",
-                "--no-deps",
-                str(wheels["compiled"]),
-            ],
-            check=True,
-            capture_output=True,
-        )
+        assert _pip_reinstall(python, wheels["compiled"]).returncode == 0
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert json.loads((tmp_path / "run" / "metrics.json").read_text())["config"]["kernel"] == "numpy"
     lines = [line for line in proc.stderr.splitlines() if "numpy path" in line]

@@ -43,7 +43,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import ConfigurationError, OptionalDependencyError, ShapeError, URDFError
-from ..plant import Disturbance, Plant
+from ..plant import Disturbance, Plant, initial_state
 from ..robot import Payload, Robot
 from ..simulate import check_times
 
@@ -493,13 +493,7 @@ class MujocoPlant:
         self._set_payload(self.initial_payload)
         self._has_state = q0 is not None
         if q0 is not None:
-            q = np.array(q0, dtype=float)
-            v = np.zeros(self.nv) if v0 is None else np.array(v0, dtype=float)
-            if q.shape != (self.nq,):
-                raise ShapeError("q0", (self.nq,), q.shape)
-            if v.shape != (self.nv,):
-                raise ShapeError("v0", (self.nv,), v.shape)
-            self._set_state(q, v)
+            self._set_state(*initial_state(q0, v0, self.nq, self.nv))
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """The state now: (q (nq,), v (nv,)) in the URDF's joint order and configuration space, copies.
