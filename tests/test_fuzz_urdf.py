@@ -24,8 +24,8 @@ from hypothesis import strategies as st
 from smnn_pin.exceptions import SmnnPinError
 from smnn_pin.scenario import Scenario, run
 
-#: Examples per run: sized for about 30 s of the suite on one core.
-EXAMPLES = 700
+#: Examples per run: about 15 s alone on one core, 40 s in the full suite on a loaded machine (700: 73 s).
+EXAMPLES = 400
 
 _COUNTER = itertools.count()
 
