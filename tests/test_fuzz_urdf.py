@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from tolerances import rounding_tolerance
 
 from smnn_pin.exceptions import SmnnPinError
 from smnn_pin.scenario import Scenario, run
@@ -182,7 +183,7 @@ def check(spec: RobotSpec, folder: Path) -> str:
         return "refused"
     assert not result.diverged, f"{result.divergence}\n{path.read_text()}"
     assert np.all(np.isfinite(result.q)) and np.all(np.isfinite(result.tau)), path.read_text()
-    assert result.t[-1] == pytest.approx(0.3)
+    assert abs(result.t[-1] - 0.3) <= rounding_tolerance(n=2, scale=0.3)  # k Ts
     return "runs"
 
 

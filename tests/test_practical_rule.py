@@ -119,18 +119,34 @@ def test_the_rule_on_a_urdf_nobody_tuned_is_the_documented_formula(write_urdf):
     robot = load_robot(str(path))
     rule = practical_rule(robot)
     assert sorted(rule) == sorted(expected)
+    # the rule's numbers and the test's: a 3 x 3 inverse of Mbar (whose rounding cond(Mbar) amplifies:
+    # the light wrist makes it ~1e4) and a few products; the rest is a quotient or two
+    cond = np.linalg.cond(m)
     for key, value in expected.items():
-        np.testing.assert_allclose(rule[key], value, rtol=1e-12, err_msg=key)
+        if isinstance(value, bool):
+            assert rule[key] is value, key
+            continue
+        inverse = key in ("eps_max", "eps0")
+        scale = np.abs(np.asarray(value, dtype=float)).max() or 1.0
+        assert_within_rounding(
+            rule[key], value, n=3 * 3, scale=scale, cond=cond if inverse else 1.0, what=key
+        )
     # the preset is the rule (the URDF's limits), and a scenario's limit changes it
     cfg = make_controller("smnn:practical", robot).config()
-    np.testing.assert_allclose(cfg["eps_max"], bounds, rtol=1e-12)
-    np.testing.assert_allclose(cfg["fallback_s"], expected["fallback_s"], rtol=1e-12)
+    assert_within_rounding(cfg["eps_max"], bounds, n=3 * 3, scale=bounds.max(), cond=cond, what="eps_max")
+    fallback = expected["fallback_s"]
+    assert_within_rounding(cfg["fallback_s"], fallback, n=3 * 3, scale=fallback.max(), what="fallback_s")
     assert cfg["lam"] == [40.0] * 3 and cfg["fallback_lam"] == [12.0] * 3
     assert cfg["torque_limit"] == limit.tolist()
-    assert practical_rule(robot, ts=5e-3)["lam"] == pytest.approx(12.0)  # 0.06 / Ts at 5 ms
-    assert make_controller("smnn:practical", robot, ts=5e-3).config()["lam"] == pytest.approx([12.0] * 3)
+    # 0.06 / Ts at 5 ms: one quotient
+    assert_within_rounding(practical_rule(robot, ts=5e-3)["lam"], 12.0, n=2, scale=12.0)
+    assert_within_rounding(
+        make_controller("smnn:practical", robot, ts=5e-3).config()["lam"], [12.0] * 3, n=2, scale=12.0
+    )
     half = make_controller("smnn:practical", robot, torque_limit=limit / 2).config()
-    np.testing.assert_allclose(half["eps_max"], bounds / 2, rtol=1e-12)
+    assert_within_rounding(
+        half["eps_max"], bounds / 2, n=3 * 3, scale=bounds.max(), cond=cond, what="eps_max / 2"
+    )
     # options the user gives win over the rule's
     assert make_controller("smnn:practical", robot, lam=10.0).config()["lam"] == [10.0] * 3
     off = make_controller("smnn:practical", robot, fallback_s=None).config()
