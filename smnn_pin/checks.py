@@ -59,3 +59,21 @@ def effort_limits(effort: Any, name: str) -> np.ndarray:
     if limit.size == 0 or np.any(np.isnan(limit)) or np.any(limit <= 0) or not np.any(np.isfinite(limit)):
         raise ConfigurationError(f"The URDF of {name} has no usable effort limits: {limit.tolist()}")
     return limit
+
+
+def known_limit(robot: Any, torque_limit: Any) -> np.ndarray | None:
+    """The controller's torque limit (nv,) [N m] from its option (None, ``"urdf"`` or numbers).
+
+    Raises:
+        ConfigurationError: A string other than ``"urdf"``, unusable URDF limits, bad numbers.
+        ShapeError: Numbers of the wrong shape.
+    """
+    if torque_limit is None:
+        return None
+    if isinstance(torque_limit, str):
+        if torque_limit != "urdf":
+            raise ConfigurationError(
+                f'torque_limit must be None, "urdf" or numbers [N m], got "{torque_limit}"'
+            )
+        return effort_limits(robot.effort_limit, robot.name)  # inf: a joint without one
+    return positive_joint_vector(torque_limit, robot.nv, "controller torque limit")

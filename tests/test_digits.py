@@ -90,20 +90,22 @@ def test_zoo_field_table_rows_and_digits():
     assert "3.8e-04 / 3.8e-04" in smnn and "beats CT (x150, x150)" in smnn
 
 
-def test_zoo_tables_show_the_practical_smnn_with_two_digits_and_say_why():
-    """The zoo's practical SMNN rows move with rounding (digits.ZOO_NOTE): 2 digits, and the note."""
-    from smnn_pin.studies.zoo.rows import compare_to_ct
+def test_zoo_tables_show_the_practical_smnn_with_three_digits_and_its_robustness():
+    """Since the URDF rule (issue 24) the practical SMNN's zoo rows are stable: 3 digits, no note."""
+    from smnn_pin.studies.zoo.rows import compare_to_ct, compare_to_field
     from smnn_pin.studies.zoo.table import format_field_table, format_summary_table
 
     rows = [
         _zoo_row(c, rms, robot="ur10", case=2, peak=1.0)
-        for c, rms in (("ct", 0.0563), ("practical", 0.0123456))
+        for c, rms in (("ct", 0.0563), ("slotine-li", 0.0246912), ("practical", 0.0123456))
     ]
+    rows[2]["robustness"] = 2.5e-11
     compare_to_ct(rows)
+    compare_to_field(rows)
+    assert rows[2]["vs_best"] == pytest.approx([2.0, 2.0])
     field = format_field_table(rows)
     line = next(x for x in field.splitlines() if "practical SMNN" in x)
-    assert "0.012 / 0.012" in line and "1.23e-02" not in line  # 3 digits would be 1.23e-02
-    assert ZOO_NOTE in field and "chaotic closed loops" not in field  # no relay column here
-    assert ZOO_NOTE not in format_field_table([rows[0]])
+    assert "1.23e-02 / 1.23e-02" in line and "2.5e-11" in line and "| x2, x2 |" in line
+    assert ZOO_NOTE not in field and "chaotic closed loops" not in field
     summary = format_summary_table(rows, keys=("ct", "practical"))
-    assert ZOO_NOTE in summary and "0.012 / 0.012" in summary
+    assert ZOO_NOTE not in summary and "1.23e-02 / 1.23e-02" in summary

@@ -52,3 +52,11 @@ def test_practical_smnn_beats_ct_twice_and_is_not_chaotic(robot, case):
     limit = build(_scenario(robot, case, "ct")).plant.torque_limit
     assert smnn.metrics["peak_torque"] is not None
     assert all(p <= lim + 1e-9 for p, lim in zip(smnn.metrics["peak_torque"], limit))
+
+
+def test_the_zoo_has_the_three_added_arms():
+    from smnn_pin.studies.zoo import ZOO
+
+    names = [r.name for r in ZOO]
+    assert {"ur3", "talos_arm", "bravo7_no_ee"} <= set(names) and len(names) == len(set(names))
+    assert zoo_robot("talos_arm").locked_joints == ("gripper_left_joint",)  # its gripper, as the others'

@@ -130,7 +130,7 @@ from typing import Any, Collection
 
 import numpy as np
 
-from ..checks import effort_limits, positive_joint_vector
+from ..checks import effort_limits, known_limit, positive_joint_vector
 from ..dynamics import matvec
 from ..exceptions import ConfigurationError
 from ..references import RefSample
@@ -178,24 +178,6 @@ PRESETS: dict[str, dict[str, Any]] = {
         "velocity_cutoff": 20.0,
     },
 }
-
-
-def known_limit(robot: Robot, torque_limit: Any) -> np.ndarray | None:
-    """The controller's torque limit (nv,) [N m] from its option (None, ``"urdf"`` or numbers).
-
-    Raises:
-        ConfigurationError: A string other than ``"urdf"``, unusable URDF limits, bad numbers.
-        ShapeError: Numbers of the wrong shape.
-    """
-    if torque_limit is None:
-        return None
-    if isinstance(torque_limit, str):
-        if torque_limit != "urdf":
-            raise ConfigurationError(
-                f'torque_limit must be None, "urdf" or numbers [N m], got "{torque_limit}"'
-            )
-        return effort_limits(robot.effort_limit, robot.name)  # inf: a joint without one
-    return positive_joint_vector(torque_limit, robot.nv, "controller torque limit")
 
 
 def robust_bounds(inertia: np.ndarray, limit: np.ndarray) -> np.ndarray:

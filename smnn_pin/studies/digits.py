@@ -20,7 +20,7 @@ the arm. When the reference filter's sums were reordered (a 1e-14 change), such 
 SMC, Slotine-Li and the practical SMNN moved by up to 5 % and Slotine-Li's lost count at
 Ts = 5 ms went from 6/12 to 3/12; the note under each table says so.
 
-On the zoo's arms, the practical SMNN is sensitive too. Its seed-0 runs, each against a
+On the zoo's arms, the practical SMNN was sensitive too. Its seed-0 runs, each against a
 twin whose payload mass was changed by 1e-12 relative (at 2 s; the paper's arm, whose
 payload its rules set, not measured), moved their RMS errors after 2 s by more than 1e-4
 on 7 of 14 robot/case rows. The largest were 61 % on UR10 Case 1, which rides its torque
@@ -33,6 +33,13 @@ Case 1, where it diverges (2 %). So the zoo's tables show the practical SMNN's c
 with :data:`CHAOTIC_DIGITS` (:data:`ZOO_SENSITIVE_CONTROLLERS`, :data:`ZOO_NOTE`). On the
 paper's arm its rows did not move when its network's implementation changed (a few
 units in the last place per sample), and keep :data:`STABLE_DIGITS` there.
+
+That was the preset's fixed bound eps_max = 300 rad/s^2 on every arm: on light wrists the
+robust term sat at it and ran as a sampled relay. Since its numbers come from the URDF
+(issue 24, :func:`smnn_pin.controllers.practical.practical_rule`: each joint's bound from
+its limit, the hidden layer frozen) the same twins move its RMS error after 2 s by less
+than 1e-7 on every zoo row (the zoo's ``robustness`` column), and the zoo shows it with
+:data:`STABLE_DIGITS` again (:data:`ZOO_SENSITIVE_CONTROLLERS` is empty).
 
 So a table shows :data:`STABLE_DIGITS` significant digits of a stable run's numbers
 and :data:`CHAOTIC_DIGITS` of a chaotic run's, and says so under the table.
@@ -62,8 +69,9 @@ CHAOTIC_NOTE = (
 
 
 #: Registry names of the controllers whose zoo runs are not reproducible to STABLE_DIGITS
-#: (module docstring): shown with CHAOTIC_DIGITS in the zoo's tables.
-ZOO_SENSITIVE_CONTROLLERS = frozenset({"smnn:practical"})
+#: (module docstring): shown with CHAOTIC_DIGITS in the zoo's tables. Empty since the practical
+#: SMNN's numbers come from the URDF rule (issue 24): the zoo's robustness column measures it.
+ZOO_SENSITIVE_CONTROLLERS: frozenset[str] = frozenset()
 #: The sentence under a zoo table, after :data:`CHAOTIC_NOTE`.
 ZOO_NOTE = (
     "On these arms the practical SMNN's rows show 2 significant digits as well: against a twin run "

@@ -11,6 +11,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Iterable
 
+from ...batch import simulate_batch
 from ...metrics import compute_metrics
 from ...results import save_result
 from ...robot import Robot, load_robot
@@ -19,7 +20,6 @@ from .rows import table_row
 from .spec import (
     CONTROLLERS,
     FINE_SUBSTEP,
-    PRESET_URDF_LIMIT,
     ZOO,
     ZOO_TS,
     ZooController,
@@ -98,8 +98,6 @@ def job_scenario(job: ZooJob, substep: float) -> Scenario:
     options: dict[str, Any] = {}
     if job.controller.gains == "rule":
         options = rule_options(_nominal(job.robot))
-    elif job.controller.gains == PRESET_URDF_LIMIT:
-        options = {"torque_limit": "urdf"}  # the practical preset at the robot's own effort limits
     return Scenario(
         robot=job.robot.name,
         controller=job.controller.controller,
@@ -141,7 +139,14 @@ def run_job(job: ZooJob, out: str | None) -> dict[str, Any]:
     if job.plant == "mujoco" and job.substep is None:
         substep = ZOO_TS  # MuJoCo's own step at 1 ms (its implicit damping takes the stiff wrists)
     scenario = job_scenario(job, substep)
-    result = run(scenario)
+    robustness: float | None = None
+    if job.plant == "pinocchio" and job.kind == "zoo" and not job.exact_model:
+        # the run and its twin (payload mass x (1 + 1e-9)) in one batch: smnn_pin.batch.robustness
+        member = simulate_batch([scenario], record="full", robustness=True, threads=1)[0]
+        assert member.result is not None  # record="full"
+        result, robustness = member.result, member.robustness
+    else:
+        result = run(scenario)
     row: dict[str, Any] = {
         "robot": job.robot.key,
         "nv": nv,
@@ -165,6 +170,7 @@ def run_job(job: ZooJob, out: str | None) -> dict[str, Any]:
     else:
         metrics = compute_metrics(result)
     row.update(table_row(metrics, effort))
+    row["robustness"] = robustness
     if out is not None and job.figure:
         row["figure"] = _save_figure(result, job, Path(out))
     return row

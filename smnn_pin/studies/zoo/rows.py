@@ -71,3 +71,31 @@ def compare_to_ct(rows: list[dict[str, Any]]) -> None:
             row["status"] = "beats CT"
         else:
             row["status"] = "loses to CT"
+
+
+#: The controllers a real arm can run that the practical SMNN is measured against (``vs_best``).
+FIELD = ("ct", "smc", "slotine-li")
+
+
+def compare_to_field(rows: list[dict[str, Any]], key: str = "practical") -> None:
+    """Add ``vs_best`` to each ``key`` row, in place: per phase after the payload, best / its RMS error.
+
+    The best is the smallest RMS error of :data:`FIELD` on the same robot, case and plant, among
+    the runs that did not diverge; > 1: the row beats the best of them.
+    """
+    field: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+    for r in rows:
+        if r["controller"] in FIELD and not r["diverged"]:
+            field.setdefault((r["robot"], r["case"], r.get("plant")), []).append(r)
+    for row in rows:
+        if row["controller"] != key:
+            continue
+        others = field.get((row["robot"], row["case"], row.get("plant")), [])
+        ratios: list[float | None] = []
+        for i, (t0, _) in enumerate(row["phases"]):
+            if t0 < 2.0 - 1e-9:
+                continue
+            mine = row["rms_error"][i]
+            base = [o["rms_error"][i] for o in others if i < len(o["rms_error"]) and o["rms_error"][i]]
+            ratios.append(None if not mine or not base or row["diverged"] else min(base) / mine)
+        row["vs_best"] = ratios

@@ -15,7 +15,7 @@ from ...exceptions import ConfigurationError
 from ...results import check_writable, write_json
 from ..interrupts import as_interrupted, mark_interrupted, shielded, worker_pool
 from .jobs import ZooJob, _nominal, check_jobs, run_job, zoo_jobs
-from .rows import compare_to_ct
+from .rows import compare_to_ct, compare_to_field
 from .spec import CONTROLLERS, FINE_SUBSTEP, ZOO, ZOO_TS, ZooController, ZooRobot
 from .table import format_markdown
 
@@ -183,6 +183,7 @@ def _summary(
 ) -> dict[str, Any]:
     zoo_rows = [r for r in rows if r["kind"] == "zoo"]
     compare_to_ct(zoo_rows)
+    compare_to_field(zoo_rows)
     return {
         "settings": {
             "horizon": horizon,

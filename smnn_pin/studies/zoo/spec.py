@@ -55,6 +55,9 @@ ZOO: tuple[ZooRobot, ...] = (
     ZooRobot("so101", ("gripper",), "gripper locked"),
     ZooRobot("kinova"),
     ZooRobot(PAPER_ROBOT, note="paper's arm and scenario"),
+    ZooRobot("talos_arm", ("gripper_left_joint",), "gripper locked"),
+    ZooRobot("bravo7_no_ee", note="3 continuous joints without effort limits"),
+    ZooRobot("ur3"),
 )
 
 
@@ -74,7 +77,7 @@ class ZooController:
 
 
 #: Gains label of the practical SMNN's column: the preset with the URDF's effort limits.
-PRESET_URDF_LIMIT = "preset, URDF limits"
+PRESET_URDF_LIMIT = "URDF rule"
 
 #: Computed torque, the field's baselines (sliding mode, Slotine-Li, their defaults); the SMNN
 #: and the NN alone with the paper's gains; both with the rule.

@@ -132,14 +132,17 @@ def format_field_table(rows: Sequence[dict[str, Any]]) -> str:
     """The "Against the field" table (docs/against-the-field.md): per robot, case and controller.
 
     RMS error pooled over joints after 2 s, RMS / peak torque and chatter over the URDF
-    limit, and the verdict against CT; chaotic columns with 2 significant digits.
+    limit, the robustness (relative change of the RMS error after 2 s under a 1e-9 change of
+    the payload mass, :mod:`smnn_pin.batch.robustness`), the verdict against CT and, on the
+    practical SMNN's rows, its ratio to the best of CT, SMC and Slotine-Li per phase ("vs
+    best": > 1 beats them all); chaotic columns with 2 significant digits.
     """
     by = {(_robot_label(r), r["case"], r["controller"]): r for r in rows}
     pairs = list(dict.fromkeys((_robot_label(r), r["case"]) for r in rows))
     lines = [
         "| robot | case | controller | RMS e [2,6) / [6,10] (rad) | RMS tau / limit | peak tau / limit | "
-        "chatter / limit | status |",
-        "|---|---|---|---|---|---|---|---|",
+        "chatter / limit | robustness | status | vs best of CT, SMC, Slotine-Li |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for robot, case in pairs:
         for key, label in FIELD_LABELS.items():
@@ -159,7 +162,9 @@ def format_field_table(rows: Sequence[dict[str, Any]]) -> str:
                 _num(r["rms_torque_ratio"], ".2g"),
                 _num(r["peak_torque_ratio"], ".2g"),
                 _num(r["chattering_ratio"], ".2g"),
+                _num(r.get("robustness"), ".1e"),
                 status,
+                _ratios(r["vs_best"], ch) if r.get("vs_best") else "",
             ]
             lines.append("| " + " | ".join(cells) + " |")
     lines += _notes([r["controller"] for r in rows])
