@@ -242,3 +242,17 @@ def test_sweep_takes_a_gains_file(tmp_path):
     args = build_parser().parse_args(["sweep", "--gains", str(path), "--controller", "ct", "--out", "x"])
     with pytest.raises(ConfigurationError, match='is for controller "smnn:practical", not "ct"'):
         sweep_from_args(args)
+
+
+def test_defaults_that_beat_every_trial_are_kept(tmp_path, capsys):
+    out = tmp_path / "t"
+    # lam in [1, 2] tracks far worse than the default lam = 12
+    code = main(
+        ["tune", *FLAGS, "--trials", "3", "--space", "lam=1:2", "--case", "2", "--workers", "1"]
+        + ["--out", str(out), "--no-progress", "--no-figures"]
+    )
+    assert code == 0
+    assert "no trial beat the default gains" in capsys.readouterr().out
+    assert read_gains(out / "gains.toml") == ("ct", {})
+    best = json.loads((out / "best" / "case2-seed0" / "metrics.json").read_text())
+    assert best["config"]["controller"]["lam"] == [12.0, 12.0]

@@ -68,6 +68,11 @@ def cmd_tune(args: argparse.Namespace) -> int:
         )
         return 1
     best = result.best
+    if result.defaults_won:
+        print(
+            f"smnn-pin tune: no trial beat the default gains ({result.default_value:.4g}; best trial "
+            f"{best['number']}: {best['value']:.4g}); gains.toml keeps the defaults"
+        )
     print(
         f"{result.finished} trials ({tally}) in {result.wall_time_s:.0f} s; best trial {best['number']}: "
         f"{args.objective} {best['value']:.4g} (default gains: {result.default_value:.4g})"

@@ -23,6 +23,14 @@ from ...controllers.gains import write_gains
 from . import objective as obj
 
 
+def defaults_won(study: Any) -> bool:
+    """True when the default gains are feasible and better than the best feasible trial."""
+    from .study import best_trial
+
+    best, default = best_trial(study), study.user_attrs.get("default", {})
+    return bool(best is not None and default.get("feasible") and default["value"] < best.value)
+
+
 def trial_rows(study: Any) -> list[dict[str, Any]]:
     """A row per trial (what ``trials.parquet`` holds)."""
     from .study import feasible
@@ -80,21 +88,25 @@ def write_outputs(
         paths["trials"] = out / "trials.parquet"
     best = best_trial(study)
     default = study.user_attrs.get("default", {})
+    won = defaults_won(study)
     if best is not None:
         info = {
-            "objective": float(best.value),
+            "objective": float(default["value"] if won else best.value),
             "objective_name": plan.objective,
             "default_objective": float(default.get("value", math.nan)),
-            "trial": best.number,
+            "trial": "defaults" if won else best.number,
             "robot": str(plan.base.robot),
             "cases": ",".join(map(str, plan.cases)),
             "seeds": ",".join(map(str, plan.seeds)),
             "horizon": float(plan.base.horizon),
         }
-        paths["gains"] = write_gains(out / "gains.toml", plan.base.controller, best.params, info)
+        gains = {} if won else best.params  # no gains: the controller's defaults
+        paths["gains"] = write_gains(out / "gains.toml", plan.base.controller, gains, info)
     if not runs:
         return paths
-    best_runs = _runs(plan, plan.options(best.params), out / "best") if best is not None else []
+    best_runs = (
+        _runs(plan, {} if won else plan.options(best.params), out / "best") if best is not None else []
+    )
     default_runs = _runs(plan, {}, out / "default")
     if best_runs:
         paths["best"] = out / "best"
@@ -185,8 +197,14 @@ def _report(
         lines += ["**No feasible trial.**", ""]
     else:
         ratio = dv / best.value if best.value > 0 else math.inf
+        if defaults_won(study):
+            lines += [
+                f"**No trial beat the default gains** ({dv:.4g}; the best trial, {best.number}, "
+                f"reached {best.value:.4g}): gains.toml keeps the defaults (an empty [gains]).",
+                "",
+            ]
         lines += [
-            f"Best: trial {best.number}, objective {best.value:.4g} against {dv:.4g} with the default gains "
+            f"Best trial: {best.number}, objective {best.value:.4g} against {dv:.4g} with the default gains "
             f"({ratio:.3g}x better)"
             + ("." if default.get("feasible", True) else "; the defaults break a constraint."),
             "",

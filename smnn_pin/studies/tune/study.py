@@ -54,6 +54,8 @@ class TuneResult:
         counts: Trials per state (``complete``, ``pruned``, ``fail``, ``infeasible``).
         wall_time_s: Wall time of this call [s].
         paths: Files written.
+        defaults_won: The default gains are feasible and beat every trial (``gains.toml``
+            then keeps the defaults: an empty ``[gains]``).
     """
 
     out: Path
@@ -64,6 +66,7 @@ class TuneResult:
     counts: dict[str, int] = field(default_factory=dict)
     wall_time_s: float = 0.0
     paths: dict[str, Path] = field(default_factory=dict)
+    defaults_won: bool = False
 
 
 def _optuna() -> Any:
@@ -194,6 +197,13 @@ class _Plan:
         per_trial = len(self.cases) * len(self.seeds)
         members = tuple(t for t in trials for _ in range(per_trial))
         return obj.PhasePruner(samples, k0, k1, members, upper, ts)
+
+
+def defaults_won(study: Any) -> bool:
+    """True when the default gains are feasible and beat every feasible trial."""
+    from .report import defaults_won as won
+
+    return won(study)
 
 
 def tune(
@@ -370,6 +380,7 @@ def tune(
         _counts(study),
         time.perf_counter() - start_time,
         paths,
+        defaults_won(study),
     )
 
 
