@@ -17,6 +17,8 @@ from smnn_pin.controllers.slotine_li import (
 from smnn_pin.exceptions import ConfigurationError, ShapeError
 from smnn_pin.references import RefSample
 from smnn_pin.scenario import Scenario, run
+from smnn_pin.studies.zoo.jobs import ZooJob, _robot_facts, job_scenario
+from smnn_pin.studies.zoo.spec import zoo_controller, zoo_robot
 
 
 def one(ctrl, t, q, v, ref):
@@ -91,8 +93,8 @@ def test_slotine_li_torque_with_nominal_estimates_is_the_nominal_model(name, fri
 
 
 def test_slotine_li_adaptation_sign_and_euler_step(two_link, rng):
-    """a_hat(t1) = a_hat(t0) + Ts Gamma Y^T s, and the step lowers the Lyapunov cost of a wrong estimate."""
-    ctrl = SlotineLi(two_link, projection=None)
+    """The plain law: a_hat(t1) = a_hat(t0) + Ts Gamma Y^T s (no normalisation, no freeze)."""
+    ctrl = SlotineLi(two_link, projection=None, normalization=None, freeze_saturated=False)
     q, v, ref = _state(two_link, rng)
     one(ctrl, 0.0, q, v, ref)
     e, de = ref.qm - q, ref.dqm - v
@@ -310,3 +312,22 @@ def test_tutorial_script_runs_and_ranks(tmp_path):
     assert rows["smnn"][3] > 100 * rows["smnn:practical"][3]  # the literal relay chatters
     bad = subprocess.run([sys.executable, str(script), "--horizon", "1"], capture_output=True, text=True)
     assert bad.returncode == 2 and "--horizon must be > 2 s" in bad.stderr
+
+
+@pytest.mark.parametrize("robot", ["bravo7_no_ee", "xarm7"])
+def test_slotine_li_defaults_do_not_diverge_at_urdf_limits(robot):
+    """Zoo scenario, Case 1, plant clipping at the URDF limits, payload at 2 s, disturbance at 6 s.
+
+    The plain gradient law diverged on bravo7_no_ee at 0.36 s (its estimates ran away while
+    joint 2 saturated) and lost xarm7 after the disturbance (5 rad on [6, 10]); the defaults'
+    normalised, saturation-frozen law holds both (measured 0.85 / 0.75 rad and 2.5e-3 / 0.15
+    rad on [2, 6) / [6, 10] over 10 s).
+    """
+    entry = zoo_robot(robot)
+    horizon = 3.0 if robot == "bravo7_no_ee" else 7.0
+    job = ZooJob(entry, zoo_controller("slotine-li"), 1, horizon, torque_limit="urdf")
+    result = run(job_scenario(job, _robot_facts(entry, 1)[0]))
+    assert not result.diverged
+    assert np.all(np.isfinite(result.e)) and np.all(np.isfinite(result.tau))
+    after = result.t >= 2.0
+    assert np.sqrt(np.mean(result.e[after] ** 2)) < (1.5 if robot == "bravo7_no_ee" else 0.3)

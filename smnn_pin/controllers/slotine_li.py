@@ -85,6 +85,37 @@ the inertial estimates instead (on the paper's arm with exact parameters, a drif
 the other hand, is a destabilising relay: unclamped, it diverged on kinova and xarm7
 in the zoo's Case 1.
 
+Normalisation and saturation (``normalization``, ``freeze_saturated``, defaults on). At
+the URDF's effort limits (the plant clips) the plain gradient law diverged on bravo7_no_ee
+(0.36 s: joint 2 cannot hold the arm's gravity load at its 9 N m, $s$ grows, and $\Gamma Y^\top s$
+drove the bodies' mass estimates from 1.1 kg to 130 kg in 0.3 s) and lost xarm7 in Case 1
+after the disturbance (5 rad on [6, 10]); leakage toward the nominal values ($\sigma$-modification),
+a box around them, the physical projection and a dead zone on $|e|$ each moved the
+divergence without removing it. Two standard remedies, together, hold every zoo arm:
+
+* the normalised gradient law (Ioannou and Sun, *Robust Adaptive Control*, ch. 4):
+  $\dot{\hat a}_G = \Gamma_G Y_G^\top s / m_G$, with
+  $m_G = 1 + \max_j (Y_G \Gamma_G Y_G^\top)_{jj} / (\nu_G \lambda_j K_{D,j})$ for each of the two groups
+  $G$ of columns, the bodies' and the friction's. $(Y \Gamma Y^\top)_{jj} / K_{D,j}$ [1/s] is the rate
+  at which the adaptation alone moves joint $j$'s torque per unit of $s$ against its damping;
+  $m_G$ caps it at about $\nu_G \lambda_j$, which keeps the Euler step at $T_s$ stable on light
+  wrists (bravo7's last body: $\bar M_{jj}$ = 1e-3 kg m^2) and leaves it nearly 1 elsewhere.
+  $\nu = (100, 30)$ (``DEFAULT_NORMALIZATION``): the bodies' $\nu$ = 30 cost z1 4x its error
+  after the payload, 100 (with the friction's 30) at most 2.4x on the zoo's rows; larger
+  $\nu$ let bravo7 or xarm7 diverge again. The friction's group needs its own $m$ (its Coulomb
+  column $\operatorname{sgn} \dot q$ is never small: normalising both groups together cost up to 6x);
+* no adaptation while the command exceeds the URDF's effort limit on some joint (the clipped
+  plant no longer responds to $Y \hat a$, so $s$ says nothing about $\hat a$): the rates are set
+  to 0 for that sample.
+
+Measured (``smnn-pin zoo --controllers slotine-li --torque-limit urdf --horizon 10``, seed 0):
+no zoo arm diverges in either case; bravo7_no_ee 0.85 / 0.75 rad (Case 1) and 0.55 / 0.55
+(Case 2) on [2, 6) / [6, 10], below CT's 2.2 / 1.5 and 1.6 / 1.6; xarm7 Case 1 0.0025 / 0.15
+(the plain law: 0.0022 / 5.0); UR10 Case 1 still loses the arm after the disturbance
+(1.7 rad on [6, 10], 1.0 before, CT 3.8); the other rows within 2.4x of the plain law's (xarm7
+Case 2 on [2, 6); most within 1.5x; two_link_wai2003 and UR10 Case 2 better). The plain
+law is ``normalization=None, freeze_saturated=False``.
+
 Sampled-data treatment as the SMNN: the torque at $t_k$ uses $\hat a(t_k)$; then
 $\hat a(t_{k+1}) = P\left(\hat a(t_k) + T_s \Gamma Y_k^\top s_k\right)$ (explicit Euler at $T_s$,
 applied at the next sample; $P$ the projection). The law is written over the leading member axis
@@ -110,6 +141,8 @@ PROJECTIONS = (None, "mass", "physical")
 GAMMA_SCALINGS = ("inertial", "none")
 #: Default adaptation gain Gamma = DEFAULT_GAMMA * I.
 DEFAULT_GAMMA = 10.0
+#: Default normalisation rates (bodies' parameters, friction's), in units of lam (see the module docstring).
+DEFAULT_NORMALIZATION = (100.0, 30.0)
 
 
 def nominal_parameters(model: pin.Model) -> np.ndarray:
@@ -146,6 +179,7 @@ def slotine_li_law(
     kd: np.ndarray,
     gamma: np.ndarray,
     friction: bool,
+    normalization: tuple[float, float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     r"""The law over a batch: ($\tau$ (B, nv), $s$ (B, nv), $\dot{\hat a}$ (B, p)).
 
@@ -164,12 +198,17 @@ def slotine_li_law(
         gamma: Diagonal of $\Gamma$ (B, p) or (p,).
         friction: Append the friction columns
             $[\operatorname{diag}(\dot q), \operatorname{diag}(\operatorname{sgn} \dot q)]$ to the regressor.
+        normalization: $(\nu_a, \nu_f)$: divide the bodies' (friction's) rates by
+            $1 + \max_j (Y \Gamma Y^\top)_{jj} / (\nu \lambda_j K_{D,j})$ over their columns;
+            None: the plain law.
     """
     s = de + lam * e
     vr = dqm + lam * e
     ar = ddqm + lam * de
     kd = np.broadcast_to(kd, s.shape)
+    lam_b = np.broadcast_to(lam, s.shape)
     gamma = np.broadcast_to(gamma, a_hat.shape)
+    n_rigid = a_hat.shape[1] - (2 * s.shape[1] if friction else 0)
     tau = np.empty_like(s)
     rate = np.empty_like(a_hat)
     for b in range(s.shape[0]):  # Pinocchio has no batched regressor: one member at a time
@@ -178,6 +217,11 @@ def slotine_li_law(
             y = np.hstack([y, np.diag(v[b]), np.diag(np.sign(v[b]))])
         tau[b] = y @ a_hat[b] + kd[b] * s[b]
         rate[b] = gamma[b] * (y.T @ s[b])
+        if normalization is not None:
+            for cols, nu in ((slice(0, n_rigid), normalization[0]), (slice(n_rigid, None), normalization[1])):
+                ygy = np.einsum("ip,p,ip->i", y[:, cols], gamma[b, cols], y[:, cols])
+                if ygy.size:
+                    rate[b, cols] /= 1.0 + np.max(ygy / (nu * lam_b[b] * kd[b]))
     return tau, s, rate
 
 
@@ -274,6 +318,10 @@ class SlotineLi(Controller):
             ``"none"``: $\Gamma = \operatorname{diag}(\gamma)$.
         projection: None, ``"mass"`` (default) or ``"physical"``.
         friction: Estimate viscous and Coulomb friction per joint (default True).
+        normalization: $(\nu_a, \nu_f) > 0$, the normalised law's rates in units of $\lambda$
+            (default ``DEFAULT_NORMALIZATION``); None: the plain gradient law.
+        freeze_saturated: Hold every estimate while the command exceeds the URDF's effort
+            limit on some joint (default True).
 
     Raises:
         ConfigurationError: A gain not positive or not finite, unknown projection.
@@ -297,6 +345,8 @@ class SlotineLi(Controller):
         gamma_scaling: str = "inertial",
         projection: str | None = "mass",
         friction: bool = True,
+        normalization: tuple[float, float] | None = DEFAULT_NORMALIZATION,
+        freeze_saturated: bool = True,
     ):
         super().__init__(robot)
         self.lam = as_joint_vector(lam, self.nv, "lam", nonnegative=False)
@@ -338,6 +388,14 @@ class SlotineLi(Controller):
                 f'Unknown projection "{projection}"; valid projections: {list(PROJECTIONS)}'
             )
         self.projection = projection
+        if normalization is not None:
+            normalization = (float(normalization[0]), float(normalization[1]))
+            if not all(np.isfinite(x) and x > 0 for x in normalization):
+                raise ConfigurationError(f"normalization must be two rates > 0 or None, got {normalization}")
+        self.normalization = normalization
+        self.freeze_saturated = bool(freeze_saturated)
+        limit = robot.effort_limit
+        self._limit = np.where(np.isfinite(limit) & (limit > 0), limit, np.inf)
         self._lam = self.lam[None]
         self._kd = self.kd[None]
         self._gamma = self.gamma_diag[None]
@@ -345,7 +403,7 @@ class SlotineLi(Controller):
 
     def stack_key(self) -> tuple[Any, ...]:
         """Members share an object when they estimate the same parameters and project alike."""
-        return (type(self), self.friction, self.projection)
+        return (type(self), self.friction, self.projection, self.normalization, self.freeze_saturated)
 
     def reset(self) -> None:
         """Estimates of every member back to the nominal parameters."""
@@ -365,8 +423,10 @@ class SlotineLi(Controller):
         dqm, ddqm = np.broadcast_to(ref.dqm, e.shape), np.broadcast_to(ref.ddqm, e.shape)
         tau, s, rate = slotine_li_law(
             self.robot.model, self.robot.data, q, v, e, de, dqm, ddqm,
-            self.a_hat, self._lam, self._kd, self._gamma, self.friction,
+            self.a_hat, self._lam, self._kd, self._gamma, self.friction, self.normalization,
         )  # fmt: skip
+        if self.freeze_saturated:
+            rate[np.any(np.abs(tau) > self._limit, axis=1)] = 0.0
         self._pending = rate
         self._last_s = s
         return tau
@@ -393,6 +453,8 @@ class SlotineLi(Controller):
             "gamma_scaling": self.gamma_scaling,
             "projection": self.projection,
             "friction": self.friction,
+            "normalization": None if self.normalization is None else list(self.normalization),
+            "freeze_saturated": self.freeze_saturated,
             "parameters": "per body Inertia.toDynamicParameters(), a_hat(0) = nominal",
             "regressor": "Y_P(q,0,qr'') + [Y_P(q,q'+qr',0) - Y_P(q,q'-qr',0)]/4 (Christoffel C)",
             "update": "explicit Euler at the controller period, after the sample's torque",
