@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -314,19 +316,22 @@ def test_tutorial_script_runs_and_ranks(tmp_path):
     assert bad.returncode == 2 and "--horizon must be > 2 s" in bad.stderr
 
 
-@pytest.mark.parametrize("robot", ["bravo7_no_ee", "xarm7"])
-def test_slotine_li_defaults_do_not_diverge_at_urdf_limits(robot):
+@pytest.mark.parametrize(("robot", "options"), [("xarm7", {}), ("bravo7_no_ee", {"freeze_saturated": True})])
+def test_slotine_li_holds_at_urdf_limits(robot, options):
     """Zoo scenario, Case 1, plant clipping at the URDF limits, payload at 2 s, disturbance at 6 s.
 
-    The plain gradient law diverged on bravo7_no_ee at 0.36 s (its estimates ran away while
-    joint 2 saturated) and lost xarm7 after the disturbance (5 rad on [6, 10]); the defaults'
-    normalised, saturation-frozen law holds both (measured 0.85 / 0.75 rad and 2.5e-3 / 0.15
-    rad on [2, 6) / [6, 10] over 10 s).
+    The plain gradient law lost xarm7 after the disturbance (5 rad on [6, 10]) and diverged
+    on bravo7_no_ee at 0.36 s (its estimates ran away while joint 2 saturated). The default
+    normalised law holds xarm7 (measured 2.5e-3 / 0.15 rad on [2, 6) / [6, 10] over 10 s);
+    bravo7_no_ee also needs the adaptation frozen under saturation (0.85 / 0.75 rad), which
+    is an option, not the default (the module docstring says why).
     """
     entry = zoo_robot(robot)
     horizon = 3.0 if robot == "bravo7_no_ee" else 7.0
     job = ZooJob(entry, zoo_controller("slotine-li"), 1, horizon, torque_limit="urdf")
-    result = run(job_scenario(job, _robot_facts(entry, 1)[0]))
+    scenario = job_scenario(job, _robot_facts(entry, 1)[0])
+    scenario = dataclasses.replace(scenario, controller_options={**scenario.controller_options, **options})
+    result = run(scenario)
     assert not result.diverged
     assert np.all(np.isfinite(result.e)) and np.all(np.isfinite(result.tau))
     after = result.t >= 2.0

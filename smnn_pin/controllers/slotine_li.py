@@ -85,13 +85,13 @@ the inertial estimates instead (on the paper's arm with exact parameters, a drif
 the other hand, is a destabilising relay: unclamped, it diverged on kinova and xarm7
 in the zoo's Case 1.
 
-Normalisation and saturation (``normalization``, ``freeze_saturated``, defaults on). At
+Normalisation (``normalization``, on by default) and saturation (``freeze_saturated``, off). At
 the URDF's effort limits (the plant clips) the plain gradient law diverged on bravo7_no_ee
 (0.36 s: joint 2 cannot hold the arm's gravity load at its 9 N m, $s$ grows, and $\Gamma Y^\top s$
 drove the bodies' mass estimates from 1.1 kg to 130 kg in 0.3 s) and lost xarm7 in Case 1
 after the disturbance (5 rad on [6, 10]); leakage toward the nominal values ($\sigma$-modification),
 a box around them, the physical projection and a dead zone on $|e|$ each moved the
-divergence without removing it. Two standard remedies, together, hold every zoo arm:
+divergence without removing it. Two standard remedies:
 
 * the normalised gradient law (Ioannou and Sun, *Robust Adaptive Control*, ch. 4):
   $\dot{\hat a}_G = \Gamma_G Y_G^\top s / m_G$, with
@@ -106,15 +106,22 @@ divergence without removing it. Two standard remedies, together, hold every zoo 
   column $\operatorname{sgn} \dot q$ is never small: normalising both groups together cost up to 6x);
 * no adaptation while the command exceeds the URDF's effort limit on some joint (the clipped
   plant no longer responds to $Y \hat a$, so $s$ says nothing about $\hat a$): the rates are set
-  to 0 for that sample.
+  to 0 for that sample. Off by default: under a long saturation it keeps the estimates from
+  ever learning the payload, and the practical comparison (the paper's arm at 250 N m with a
+  3 kg payload, 12 runs per condition) then lost the arm in 3 of 12 runs with exact sensors
+  at 1 ms (0 of 12 without it, and 0 of 12 for the plain law).
 
-Measured (``smnn-pin zoo --controllers slotine-li --torque-limit urdf --horizon 10``, seed 0):
-no zoo arm diverges in either case; bravo7_no_ee 0.85 / 0.75 rad (Case 1) and 0.55 / 0.55
-(Case 2) on [2, 6) / [6, 10], below CT's 2.2 / 1.5 and 1.6 / 1.6; xarm7 Case 1 0.0025 / 0.15
+Measured (``smnn-pin zoo --controllers slotine-li --torque-limit urdf --horizon 10``, seed 0),
+with the defaults (normalised, not frozen): xarm7 Case 1 0.0025 / 0.15 rad on [2, 6) / [6, 10]
 (the plain law: 0.0022 / 5.0); UR10 Case 1 still loses the arm after the disturbance
-(1.7 rad on [6, 10], 1.0 before, CT 3.8); the other rows within 2.4x of the plain law's (xarm7
-Case 2 on [2, 6); most within 1.5x; two_link_wai2003 and UR10 Case 2 better). The plain
-law is ``normalization=None, freeze_saturated=False``.
+(2.4 rad on [6, 10], 1.0 for the plain law, CT 3.8); the other rows within 2.4x of the plain
+law's (xarm7 Case 2 on [2, 6); most within 1.5x; two_link_wai2003 and UR10 Case 2 better);
+bravo7_no_ee still diverges (0.62 s in Case 1, 0.85 s in Case 2: joint 2 cannot hold the
+gravity load and three of its joints have no effort limit in the URDF, so nothing clips the
+command that spins its 1e-3 kg m^2 wrist). With ``freeze_saturated=True`` as well, no zoo
+arm diverges (bravo7_no_ee 0.85 / 0.75 rad in Case 1, 0.55 / 0.55 in Case 2, below CT's
+2.2 / 1.5 and 1.6 / 1.6), at the practical comparison's cost above. The plain law is
+``normalization=None, freeze_saturated=False``.
 
 Sampled-data treatment as the SMNN: the torque at $t_k$ uses $\hat a(t_k)$; then
 $\hat a(t_{k+1}) = P\left(\hat a(t_k) + T_s \Gamma Y_k^\top s_k\right)$ (explicit Euler at $T_s$,
@@ -321,7 +328,7 @@ class SlotineLi(Controller):
         normalization: $(\nu_a, \nu_f) > 0$, the normalised law's rates in units of $\lambda$
             (default ``DEFAULT_NORMALIZATION``); None: the plain gradient law.
         freeze_saturated: Hold every estimate while the command exceeds the URDF's effort
-            limit on some joint (default True).
+            limit on some joint (default False: see the module docstring).
 
     Raises:
         ConfigurationError: A gain not positive or not finite, unknown projection.
@@ -346,7 +353,7 @@ class SlotineLi(Controller):
         projection: str | None = "mass",
         friction: bool = True,
         normalization: tuple[float, float] | None = DEFAULT_NORMALIZATION,
-        freeze_saturated: bool = True,
+        freeze_saturated: bool = False,
     ):
         super().__init__(robot)
         self.lam = as_joint_vector(lam, self.nv, "lam", nonnegative=False)
