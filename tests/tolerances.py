@@ -133,18 +133,7 @@ def assert_at_least(
     For a value a computation guarantees to be at least ``floor`` in exact arithmetic (a clipped
     eigenvalue, a projected mass), measured through another rounded computation.
     """
-    tol = rounding_tolerance(n, scale, cond, margin)
-    a = np.asarray(actual, dtype=float)
-    short = np.broadcast_to(np.asarray(floor, dtype=float), a.shape) - a
-    bad = ~(short <= tol)
-    if bad.any():
-        worst = _worst(short, bad)
-        where = f" at index {worst}" if a.ndim else ""
-        raise AssertionError(
-            f"{what + ': ' if what else ''}{float(a[worst])!r}{where} is {short[worst]:.3g} below the floor"
-            f" {float(np.broadcast_to(floor, a.shape)[worst])!r}, more than the tolerance;"
-            f" {_explain(n, scale, cond, margin)}"
-        )
+    _assert_one_sided(actual, floor, -1.0, "below the floor", n, scale, cond, margin, what)
 
 
 def assert_at_most(
@@ -162,15 +151,20 @@ def assert_at_most(
     For a value a computation guarantees to be at most ``ceiling`` in exact arithmetic (a limit
     a trajectory generator or a clip respects), measured through another rounded computation.
     """
+    _assert_one_sided(actual, ceiling, 1.0, "above the ceiling", n, scale, cond, margin, what)
+
+
+def _assert_one_sided(actual, bound, sign: float, word: str, n, scale, cond, margin, what: str) -> None:
+    """``sign * (actual - bound) <= margin * rounding_bound`` elementwise; else name the worst value."""
     tol = rounding_tolerance(n, scale, cond, margin)
     a = np.asarray(actual, dtype=float)
-    over = a - np.broadcast_to(np.asarray(ceiling, dtype=float), a.shape)
-    bad = ~(over <= tol)
+    bounds = np.broadcast_to(np.asarray(bound, dtype=float), a.shape)
+    excess = sign * (a - bounds)
+    bad = ~(excess <= tol)  # NaN counts as a failure
     if bad.any():
-        worst = _worst(over, bad)
+        worst = _worst(excess, bad)
         where = f" at index {worst}" if a.ndim else ""
         raise AssertionError(
-            f"{what + ': ' if what else ''}{float(a[worst])!r}{where} is {over[worst]:.3g} above the ceiling"
-            f" {float(np.broadcast_to(ceiling, a.shape)[worst])!r}, more than the tolerance;"
-            f" {_explain(n, scale, cond, margin)}"
+            f"{what + ': ' if what else ''}{float(a[worst])!r}{where} is {excess[worst]:.3g} {word}"
+            f" {float(bounds[worst])!r}, more than the tolerance; {_explain(n, scale, cond, margin)}"
         )
