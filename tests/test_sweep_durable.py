@@ -174,8 +174,12 @@ def test_interrupt_keeps_what_finished_and_resume_completes(tmp_path, reference,
 
 def test_a_local_worker_killed_stops_the_sweep_with_one_line_and_keeps_the_rows(tmp_path):
     out = tmp_path / "sw"
+    # Batches of 2 (6 batches on 2 workers): when the first part is on disk, batches remain, so the
+    # kill lands mid-sweep. With the default size (two batches of 6) the other worker could finish
+    # its batch before the kill, and the sweep would end whole (exit 0) on a loaded machine.
     proc = subprocess.Popen(
-        [sys.executable, "-m", "smnn_pin.cli", *SWEEP_ARGS, "--workers", "2", "--out", str(out)],
+        [sys.executable, "-m", "smnn_pin.cli", *SWEEP_ARGS, "--batch-size", "2", "--workers", "2"]
+        + ["--out", str(out)],
         start_new_session=True,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
