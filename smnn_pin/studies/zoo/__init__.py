@@ -8,7 +8,8 @@ paper's gains, and the same two with the zoo's scaling rule
 (:func:`rule_options`, :mod:`smnn_pin.controllers.weighted`). Runs go to
 parallel worker processes; the results are a table (``zoo.md``, ``zoo.json``),
 every run's ``metrics.json`` + ``trajectory.npz`` and one tracking figure per
-robot.
+robot. ``gains=FILE`` (``smnn-pin zoo --gains``) adds one column, a ``gains.toml``'s
+controller with its gains (:func:`gains_column`), next to the zoo's own.
 
 Table numbers (:func:`table_row`), per run:
 
@@ -44,21 +45,24 @@ from .run import execute, run_zoo
 from .spec import (
     CONTROLLERS,
     FINE_SUBSTEP,
+    GAINS_SUFFIX,
     STIFFNESS_MARGIN,
     ZOO,
     ZOO_TS,
     ZooController,
     ZooRobot,
+    gains_column,
     plant_substep,
     rule_options,
     zoo_controller,
     zoo_robot,
 )
-from .table import format_check, format_markdown, format_summary_table, format_table
+from .table import format_check, format_markdown, format_summary_table, format_table, summary_keys
 
 __all__ = [
     "CONTROLLERS",
     "FINE_SUBSTEP",
+    "GAINS_SUFFIX",
     "STIFFNESS_MARGIN",
     "ZOO",
     "ZOO_TS",
@@ -75,10 +79,12 @@ __all__ = [
     "format_markdown",
     "format_summary_table",
     "format_table",
+    "gains_column",
     "job_scenario",
     "plant_substep",
     "pooled",
     "rule_options",
+    "summary_keys",
     "run_job",
     "run_zoo",
     "table_row",

@@ -9,7 +9,7 @@ from typing import Any
 from ...exceptions import ConfigurationError
 from .run import run_zoo
 from .spec import CONTROLLERS, ZOO, zoo_controller, zoo_robot
-from .table import format_summary_table
+from .table import format_summary_table, summary_keys
 
 
 def add_cli(subparsers: Any) -> None:
@@ -50,6 +50,16 @@ def add_zoo_arguments(p: argparse.ArgumentParser) -> None:
         choices=["urdf"],
         help="clip every run's torque to the URDF's effort limits (default: no limit)",
     )
+    p.add_argument(
+        "--gains",
+        metavar="FILE",
+        default=None,
+        help="a gains.toml (smnn-pin tune writes one): adds the column CONTROLLER (gains: FILE), the "
+        "file's controller with its gains on top of the zoo's options for it, on every robot. It is "
+        "added whether or not --controllers lists that controller (the file says what to run); the "
+        "column with the zoo's own gains stays when --controllers lists it, so the table puts tuned "
+        "and default side by side",
+    )
 
 
 def cmd_zoo(args: argparse.Namespace) -> int:
@@ -73,7 +83,8 @@ def cmd_zoo(args: argparse.Namespace) -> int:
         progress=not args.quiet,
         plants=[x.strip() for x in args.plants.split(",") if x.strip()],
         torque_limit=args.torque_limit,
+        gains=args.gains,
     )
-    print(format_summary_table(summary["rows"]))
+    print(format_summary_table(summary["rows"], summary_keys(summary["rows"])))
     print(f"wrote {Path(args.out) / 'zoo.md'} and {Path(args.out) / 'zoo.json'}")
     return 0

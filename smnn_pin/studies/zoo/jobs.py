@@ -98,6 +98,11 @@ def job_scenario(job: ZooJob, substep: float) -> Scenario:
     options: dict[str, Any] = {}
     if job.controller.gains == "rule":
         options = rule_options(_nominal(job.robot))
+    if job.controller.tuned:  # a gains.toml's gains, on top of the column's own options
+        from ...controllers.gains import gains_to_options
+
+        tuned = gains_to_options(job.controller.controller, dict(job.controller.tuned), options)
+        options = {**options, **tuned}
     return Scenario(
         robot=job.robot.name,
         controller=job.controller.controller,
@@ -152,8 +157,9 @@ def run_job(job: ZooJob, out: str | None) -> dict[str, Any]:
         "nv": nv,
         "case": job.case,
         "controller": job.controller.key,
+        "label": job.controller.label,
         "registry_name": job.controller.controller,
-        "gains": job.controller.gains,
+        "gains": job.controller.gains_label,
         "kind": job.kind,
         "exact_model": job.exact_model,
         "substep": substep,
@@ -163,6 +169,9 @@ def run_job(job: ZooJob, out: str | None) -> dict[str, Any]:
         "torque_limit": job.torque_limit,
         "mujoco": dict(job.mujoco),
     }
+    if job.controller.source is not None:
+        row["gains_file"] = job.controller.source
+        row["controller_options"] = scenario.controller_options
     if out is not None and job.save:
         folder = Path(out) / job.folder
         metrics = save_result(result, folder)
@@ -182,7 +191,7 @@ def _save_figure(result: Any, job: ZooJob, out: Path) -> str:
 
     units = ["m" if kind.replace("JointModel", "").startswith("P") else "rad" for kind in robot.joint_types]
     rel = f"figures/{job.robot.key}.png"
-    title = f"Robot zoo, {job.controller.key} ({job.controller.gains} gains)"
+    title = f"Robot zoo, {job.controller.label} ({job.controller.gains_label} gains)"
     save_tracking_figure(result, out / rel, joint_names=robot.joint_names, units=units, title=title)
     return rel
 

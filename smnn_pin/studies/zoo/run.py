@@ -16,7 +16,7 @@ from ...results import check_writable, write_json
 from ..interrupts import as_interrupted, mark_interrupted, shielded, worker_pool
 from .jobs import ZooJob, _nominal, check_jobs, run_job, zoo_jobs
 from .rows import compare_to_ct, compare_to_field
-from .spec import CONTROLLERS, FINE_SUBSTEP, ZOO, ZOO_TS, ZooController, ZooRobot
+from .spec import CONTROLLERS, FINE_SUBSTEP, ZOO, ZOO_TS, ZooController, ZooRobot, gains_column
 from .table import format_markdown
 
 
@@ -74,6 +74,7 @@ def run_zoo(
     progress: bool = True,
     plants: Iterable[str] = ("pinocchio",),
     torque_limit: str | None = None,
+    gains: str | Path | None = None,
 ) -> dict[str, Any]:
     """Run the zoo and write ``out/zoo.md``, ``out/zoo.json``, the runs and the figures.
 
@@ -90,15 +91,21 @@ def run_zoo(
         progress: Show a tqdm progress bar.
         plants: ``pinocchio`` and/or ``mujoco`` (the MuJoCo runs go one by one, as every zoo run).
         torque_limit: Every run's torque limit: None or ``"urdf"`` (the URDF's effort limits).
+        gains: A ``gains.toml`` (``smnn-pin tune`` writes one): one more column, its controller
+            with its gains on top of that controller's zoo options, on every robot
+            (:func:`~smnn_pin.studies.zoo.spec.gains_column`); the column of the same
+            controller with the zoo's gains stays when ``controllers`` has it, to compare.
 
     Returns:
         What ``zoo.json`` holds: ``rows``, ``check``, ``robots``, ``settings``.
 
     Raises:
         RobotNotFoundError: An unknown robot name.
-        ConfigurationError: A case other than 1 or 2.
+        ConfigurationError: A case other than 1 or 2, a bad gains file.
     """
     robots, controllers, cases, plants = list(robots), list(controllers), list(cases), list(plants)
+    if gains is not None:
+        controllers.append(gains_column(gains))
     bad = [c for c in cases if c not in (1, 2)]
     if bad or not cases:
         raise ConfigurationError(f"cases must be 1 (no friction) and/or 2 (friction), got {cases}")
@@ -184,6 +191,9 @@ def _summary(
     zoo_rows = [r for r in rows if r["kind"] == "zoo"]
     compare_to_ct(zoo_rows)
     compare_to_field(zoo_rows)
+    for tuned in controllers:
+        if tuned.source is not None:
+            compare_to_field(zoo_rows, tuned.key)
     return {
         "settings": {
             "horizon": horizon,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -69,11 +70,27 @@ class ZooController:
         key: Row label and folder name, e.g. ``smnn-rule``.
         controller: Registry name.
         gains: ``paper``, ``rule`` or a short description.
+        tuned: Gains from a ``gains.toml`` (name, value), set on top of the column's own
+            options (:func:`~smnn_pin.controllers.gains.gains_to_options`); empty for the
+            zoo's own columns.
+        source: The ``gains.toml`` the tuned gains came from.
     """
 
     key: str
     controller: str
     gains: str
+    tuned: tuple[tuple[str, float | int], ...] = ()
+    source: str | None = None
+
+    @property
+    def label(self) -> str:
+        """Column label in the tables: the key, or ``CONTROLLER (gains: FILE)`` for gains from a file."""
+        return self.key if self.source is None else f"{self.controller} (gains: {self.source})"
+
+    @property
+    def gains_label(self) -> str:
+        """The ``gains`` cell of the tables: what the column's gains are."""
+        return self.gains if self.source is None else f"{self.gains} + {self.source}"
 
 
 #: Gains label of the practical SMNN's column: the preset with the URDF's effort limits.
@@ -123,6 +140,36 @@ def zoo_controller(key: str) -> ZooController:
         if ctrl.key == key:
             return ctrl
     raise ConfigurationError(f'Unknown zoo controller "{key}"; valid: {[c.key for c in CONTROLLERS]}')
+
+
+#: Suffix of the key of a column with gains from a file (``practical+gains``).
+GAINS_SUFFIX = "+gains"
+
+
+def gains_column(path: str | Path) -> ZooController:
+    """The column of a ``gains.toml``: its controller with its gains, on top of the zoo column's options.
+
+    The zoo column of the file's controller (e.g. ``practical`` for ``smnn:practical``,
+    ``smnn-rule`` for ``smnn:weighted``) gives the key (``practical+gains``) and the usual
+    options (the rule's weights for ``smnn:weighted``); a controller without a zoo column
+    keeps its own defaults (key: its name with ``-`` for ``:``, then ``+gains``).
+
+    Raises:
+        ConfigurationError: An unreadable file, an unknown gain, a value out of range, or
+            gains that do not make options (e.g. ``eps0_ratio`` without ``eps_max``).
+    """
+    from ...controllers.gains import gains_to_options, read_gains
+
+    controller, gains = read_gains(path)
+    try:
+        gains_to_options(controller, gains)  # fails here, before any run, on gains that make no options
+    except ConfigurationError as err:
+        raise ConfigurationError(f"The gains file {path}: {err}") from err
+    base = next((c for c in CONTROLLERS if c.controller == controller), None)
+    key = (base.key if base is not None else controller.replace(":", "-")) + GAINS_SUFFIX
+    return ZooController(
+        key, controller, base.gains if base is not None else "defaults", tuple(gains.items()), str(path)
+    )
 
 
 def rule_options(robot: Robot) -> dict[str, Any]:

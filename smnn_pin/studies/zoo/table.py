@@ -5,24 +5,34 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 from ..digits import CHAOTIC_DIGITS, CHAOTIC_NOTE, ZOO_NOTE, ZOO_SENSITIVE_CONTROLLERS, is_chaotic, sig
-from .spec import CONTROLLERS, FINE_SUBSTEP
+from .spec import CONTROLLERS, FINE_SUBSTEP, GAINS_SUFFIX
 
 #: Column key -> registry name (``smnn-rule`` -> ``smnn:weighted``).
 _REGISTRY_NAMES = {c.key: c.controller for c in CONTROLLERS}
 
 
-def _chaotic(key: str) -> bool:
+def _registry_names(rows: Sequence[dict[str, Any]]) -> dict[str, str]:
+    """Column key -> registry name: the zoo's columns and those of the rows (a gains file's column)."""
+    return {**_REGISTRY_NAMES, **{r["controller"]: r["registry_name"] for r in rows if "registry_name" in r}}
+
+
+def _labels(rows: Sequence[dict[str, Any]]) -> dict[str, str]:
+    """Column key -> its label in the tables (the key, or ``CONTROLLER (gains: FILE)``)."""
+    return {r["controller"]: r.get("label", r["controller"]) for r in rows}
+
+
+def _chaotic(key: str, names: dict[str, str] = _REGISTRY_NAMES) -> bool:
     """True for a column shown with CHAOTIC_DIGITS (:mod:`~smnn_pin.studies.digits`).
 
     A chaotic closed loop, or a controller whose zoo runs rounding moves.
     """
-    name = _REGISTRY_NAMES.get(key, key)
+    name = names.get(key, key)
     return is_chaotic(name) or name in ZOO_SENSITIVE_CONTROLLERS
 
 
-def _notes(keys: Sequence[str]) -> list[str]:
+def _notes(keys: Sequence[str], registry: dict[str, str] = _REGISTRY_NAMES) -> list[str]:
     """The notes under a zoo table with these columns."""
-    names = {_REGISTRY_NAMES.get(k, k) for k in keys}
+    names = {registry.get(k, k) for k in keys}
     notes = ["", CHAOTIC_NOTE] if any(is_chaotic(n) for n in names) else []
     if names & ZOO_SENSITIVE_CONTROLLERS:
         notes += ["", ZOO_NOTE]
@@ -63,11 +73,13 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
         + ["CT rms / rms after 2 s", "status"]
     )
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    names = _registry_names(rows)
     for r in rows:
         rms = list(r["rms_error"]) + [None] * (len(phases) - len(r["rms_error"]))
-        ch = _chaotic(r["controller"])
+        ch = _chaotic(r["controller"], names)
+        label = r.get("label", r["controller"])
         cells = (
-            [_robot_label(r), str(r["case"]), r["controller"], r["gains"], f"{1e3 * r['substep']:.3g}"]
+            [_robot_label(r), str(r["case"]), label, r["gains"], f"{1e3 * r['substep']:.3g}"]
             + [_num(x, chaotic=ch) for x in rms]
             + [
                 _num(r["max_abs_error"], chaotic=ch),
@@ -85,16 +97,20 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def format_summary_table(
-    rows: Sequence[dict[str, Any]], keys: Sequence[str] = ("ct", "smnn", "smnn-rule")
-) -> str:
+#: The columns of the compact table (without a gains file).
+DEFAULT_SUMMARY_KEYS = ("ct", "smnn", "smnn-rule")
+
+
+def format_summary_table(rows: Sequence[dict[str, Any]], keys: Sequence[str] = DEFAULT_SUMMARY_KEYS) -> str:
     """The compact table (docs/studies/zoo.md): per robot and case, RMS error after 2 s and torque."""
     by = {(_robot_label(r), r["case"], r["controller"]): r for r in rows}
     pairs = list(dict.fromkeys((_robot_label(r), r["case"]) for r in rows))
+    names, labels = _registry_names(rows), _labels(rows)
     head = ["robot", "case"]
     for key in keys:
-        head += [f"{key}: RMS e after 2 s", f"{key}: RMS tau/limit"] + (
-            [] if key == "ct" else [f"{key}: vs CT"]
+        label = labels.get(key, key)
+        head += [f"{label}: RMS e after 2 s", f"{label}: RMS tau/limit"] + (
+            [] if key == "ct" else [f"{label}: vs CT"]
         )
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for robot, case in pairs:
@@ -104,7 +120,7 @@ def format_summary_table(
             if r is None:
                 cells += ["-", "-"] + ([] if key == "ct" else ["-"])
                 continue
-            ch = _chaotic(key)
+            ch = _chaotic(key, names)
             after = [x for (t0, _), x in zip(r["phases"], r["rms_error"]) if t0 >= 2.0 - 1e-9]
             cells += [" / ".join(_num(x, chaotic=ch) for x in after), _num(r["rms_torque_ratio"], ".2g")]
             if key != "ct":
@@ -113,7 +129,7 @@ def format_summary_table(
                     verdict += f" ({_ratios(r.get('vs_ct', []), ch)})"
                 cells.append(verdict)
         lines.append("| " + " | ".join(cells) + " |")
-    lines += _notes(keys)
+    lines += _notes(keys, names)
     return "\n".join(lines) + "\n"
 
 
@@ -135,9 +151,12 @@ def format_field_table(rows: Sequence[dict[str, Any]]) -> str:
     limit, the robustness (relative change of the RMS error after 2 s under a 1e-9 change of
     the payload mass, :mod:`smnn_pin.batch.robustness`), the verdict against CT and, on the
     practical SMNN's rows, its ratio to the best of CT, SMC and Slotine-Li per phase ("vs
-    best": > 1 beats them all); chaotic columns with 2 significant digits.
+    best": > 1 beats them all); chaotic columns with 2 significant digits. A gains file's
+    column (``smnn-pin zoo --gains``) comes last, with its ratio to the best as well.
     """
     by = {(_robot_label(r), r["case"], r["controller"]): r for r in rows}
+    names = _registry_names(rows)
+    field_labels = {**FIELD_LABELS, **{k: v for k, v in _labels(rows).items() if k.endswith(GAINS_SUFFIX)}}
     pairs = list(dict.fromkeys((_robot_label(r), r["case"]) for r in rows))
     lines = [
         "| robot | case | controller | RMS e [2,6) / [6,10] (rad) | RMS tau / limit | peak tau / limit | "
@@ -145,11 +164,11 @@ def format_field_table(rows: Sequence[dict[str, Any]]) -> str:
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for robot, case in pairs:
-        for key, label in FIELD_LABELS.items():
+        for key, label in field_labels.items():
             r = by.get((robot, case, key))
             if r is None:
                 continue
-            ch = _chaotic(key)
+            ch = _chaotic(key, names)
             after = [x for (t0, _), x in zip(r["phases"], r["rms_error"]) if t0 >= 2.0 - 1e-9]
             status = r.get("status", "")
             if status in ("beats CT", "loses to CT"):
@@ -167,8 +186,22 @@ def format_field_table(rows: Sequence[dict[str, Any]]) -> str:
                 _ratios(r["vs_best"], ch) if r.get("vs_best") else "",
             ]
             lines.append("| " + " | ".join(cells) + " |")
-    lines += _notes([r["controller"] for r in rows])
+    lines += _notes([r["controller"] for r in rows], names)
     return "\n".join(lines) + "\n"
+
+
+def summary_keys(rows: Sequence[dict[str, Any]]) -> tuple[str, ...]:
+    """The columns of the compact table.
+
+    CT and the SMNN with the paper's gains and the rule's; with a gains file's column
+    (``smnn-pin zoo --gains``): CT, the zoo column of the file's controller and the file's.
+    """
+    tuned = [k for k in dict.fromkeys(r["controller"] for r in rows) if k.endswith(GAINS_SUFFIX)]
+    if not tuned:
+        return DEFAULT_SUMMARY_KEYS
+    run = set(r["controller"] for r in rows)
+    bases = [k.removesuffix(GAINS_SUFFIX) for k in tuned]
+    return tuple(dict.fromkeys(k for k in ("ct", *bases, *tuned) if k in run))
 
 
 def format_check(rows: Sequence[dict[str, Any]]) -> str:
@@ -226,7 +259,7 @@ def format_markdown(summary: dict[str, Any]) -> str:
     parts += [
         "",
         "## Summary (RMS error over all joints, phases after the payload change)\n",
-        format_summary_table(summary["rows"]),
+        format_summary_table(summary["rows"], summary_keys(summary["rows"])),
         "## Every run\n",
         format_table(summary["rows"]),
         "## Against the field (docs/against-the-field.md)\n",
