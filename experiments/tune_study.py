@@ -17,7 +17,7 @@ import math
 import time
 from pathlib import Path
 
-from smnn_pin.controllers.gains import gains_to_options
+from smnn_pin.controllers.gains import gains_to_options, read_gains
 from smnn_pin.scenario import Scenario
 from smnn_pin.studies.sweep import Sweep, run_sweep
 from smnn_pin.studies.tune import tune
@@ -85,7 +85,8 @@ def main() -> None:
                 resume=True,
             )
             wall = time.perf_counter() - start
-            gains = res.best["gains"] if res.best else {}
+            # what the user gets: gains.toml (the defaults' empty [gains] when no trial beat them)
+            gains = read_gains(res.paths["gains"])[1] if "gains" in res.paths else {}
             tuned = base(robot, controller).with_(controller_options=gains_to_options(controller, gains))
             entry[controller] = {
                 "trials": res.finished,
@@ -93,6 +94,7 @@ def main() -> None:
                 "counts": res.counts,
                 "tune_wall_s": wall,
                 "objective": res.best["value"] if res.best else None,
+                "defaults_won": res.defaults_won,
                 "default_objective": res.default_value,
                 "gains": gains,
                 "default": evaluate(base(robot, controller), args.workers),

@@ -44,6 +44,7 @@ def test_short_tune_beats_a_bad_start_and_its_gains_reproduce(tmp_path, capsys):
     assert code == 0
     rows = _trials(out)
     assert len(rows) == 12 and rows[0]["gain_lam"] == 1.0  # the bad start is trial 0
+    assert rows[1]["gain_lam"] == 12.0  # then ct's default
     start = rows[0]["value"]
     controller, gains = read_gains(out / "gains.toml")
     best = min((r for r in rows if r["feasible"]), key=lambda r: r["value"])
@@ -94,9 +95,13 @@ def test_a_space_where_every_trial_diverges_has_no_feasible_trial(tmp_path, caps
 
 def test_gains_files_name_the_bad_gain(tmp_path, capsys):
     bad = tmp_path / "gains.toml"
-    bad.write_text('controller = "smnn:practical"\n[gains]\nlam = 10.0\nlamda = 3.0\n')
+    bad.write_text('controller = "smnn:practical"\n[gains]\nlam_factor = 1.5\nlam = 3.0\n')
     assert main(["run", "--gains", str(bad), "--out", str(tmp_path / "r")]) == 2
-    assert 'Unknown gain "lamda"' in capsys.readouterr().err
+    assert 'Unknown gain "lam" in' in capsys.readouterr().err
+    bad.write_text('controller = "smnn:practical"\n[gains]\neps0_ratio = 1.5\n')
+    assert main(["run", "--gains", str(bad), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert 'Gain "eps0_ratio"' in err and "outside the valid range [0, 0.999]" in err
     bad.write_text('controller = "smnn:practical"\n[gains]\nhidden = 0\n')
     assert main(["run", "--gains", str(bad), "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err
@@ -108,11 +113,42 @@ def test_gains_files_name_the_bad_gain(tmp_path, capsys):
 
 
 def test_gains_round_trip_and_vector_gains():
-    assert "eta3" in search_space("smnn:practical") and "lam" in search_space("slotine-li")
-    opts = gains_to_options("smnn:practical", {"eta2": 3.0, "eps_max": 200.0, "eps0_ratio": 0.5})
-    assert opts == {"eta": [45.0, 3.0, 5.0, 5.0, 48.0], "eps_max": 200.0, "eps0": 100.0}
+    assert "eta3" in search_space("smnn") and "lam" in search_space("slotine-li")
+    opts = gains_to_options("smnn", {"eta2": 3.0, "lam": 7.0})
+    assert opts == {"eta": [45.0, 3.0, 5.0, 5.0, 48.0], "lam": 7.0}
+    opts = gains_to_options("smnn:practical", {"lam_factor": 0.5, "eps0_ratio": 0.25, "hidden": 9})
+    assert opts == {"rule_factors": {"lam": 0.5, "eps0_ratio": 0.25}, "hidden": 9}
     with pytest.raises(ConfigurationError, match="declares no tunable gains"):
         search_space("pd")
+
+
+@pytest.mark.parametrize("robot", ["ur5", "xarm7"])
+def test_the_practical_space_is_factors_on_the_rule(robot):
+    from smnn_pin.controllers import REGISTRY
+    from smnn_pin.controllers.gains import default_point
+    from smnn_pin.robot import load_robot
+
+    arm = load_robot(robot)
+    preset = REGISTRY["smnn:practical"]
+    default = preset(arm).config()
+    point = default_point(search_space("smnn:practical"))
+    assert point is not None and point["hidden"] == default["hidden"]
+    # the space's default point builds the preset's defaults on every arm
+    at_point = preset(arm, **gains_to_options("smnn:practical", point)).config()
+    assert {k: v for k, v in at_point.items() if k != "rule_factors"} == {
+        k: v for k, v in default.items() if k != "rule_factors"
+    }
+    gains = {"lam_factor": 0.5, "eta5_factor": 2.0, "eps_max_factor": 3.0, "fallback_factor": 0.5}
+    scaled = preset(arm, **gains_to_options("smnn:practical", gains)).config()
+    np.testing.assert_array_equal(scaled["lam"], 0.5 * np.asarray(default["lam"]))
+    assert scaled["eta"][4] == 2.0 * default["eta"][4] and scaled["eta"][1:4] == [0.0, 0.0, 0.0]
+    np.testing.assert_array_equal(scaled["eps_max"], 3.0 * np.asarray(default["eps_max"]))
+    assert scaled["eps0"] == 0.5 * max(scaled["eps_max"])  # follows eps_max at the rule's share
+    np.testing.assert_array_equal(scaled["fallback_s"], 0.5 * np.asarray(default["fallback_s"]))
+    with pytest.raises(ConfigurationError, match=r"Unknown rule_factors \['lamda'\]"):
+        preset(arm, rule_factors={"lamda": 2.0})
+    with pytest.raises(ConfigurationError, match="there is no fallback"):
+        preset(arm, torque_limit=None, rule_factors={"fallback_s": 2.0})
 
 
 def test_write_then_read_gains(tmp_path):
@@ -234,11 +270,11 @@ def test_sweep_takes_a_gains_file(tmp_path):
     from smnn_pin.cli import build_parser
     from smnn_pin.studies.sweep import sweep_from_args
 
-    path = write_gains(tmp_path / "g.toml", "smnn:practical", {"lam": 7.5, "eta2": 3.0}, {})
+    path = write_gains(tmp_path / "g.toml", "smnn:practical", {"lam_factor": 0.5, "hidden": 9}, {})
     args = build_parser().parse_args(["sweep", "--gains", str(path), "--seeds", "0,1", "--out", "x"])
     sweep = sweep_from_args(args)
     assert sweep.base.controller == "smnn:practical"
-    assert sweep.base.controller_options == {"lam": 7.5, "eta": [45.0, 3.0, 5.0, 5.0, 48.0]}
+    assert sweep.base.controller_options == {"rule_factors": {"lam": 0.5}, "hidden": 9}
     args = build_parser().parse_args(["sweep", "--gains", str(path), "--controller", "ct", "--out", "x"])
     with pytest.raises(ConfigurationError, match='is for controller "smnn:practical", not "ct"'):
         sweep_from_args(args)

@@ -59,7 +59,7 @@ class ComputedTorque(Controller):
     """
 
     name = "ct"
-    search_space = (Gain("lam", 1.0, 100.0, doc="bandwidth lam [1/s] (all joints)"),)
+    search_space = (Gain("lam", 1.0, 100.0, default=12.0, doc="bandwidth lam [1/s] (all joints)"),)
     member_arrays = ("_kd", "_kp")
 
     def __init__(self, robot: Robot, lam: Any = 12.0):

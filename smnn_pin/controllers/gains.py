@@ -43,12 +43,16 @@ class Gain:
         integer: An integer gain (e.g. hidden neurons).
         option: The controller option it sets (default: ``name``).
         index: For an element of a vector option (``eta1`` is ``eta[0]``): its index.
+        key: For an entry of a mapping option: its key (``lam_factor`` is
+            ``rule_factors["lam"]`` of ``smnn:practical``, a factor on the value its rule makes).
         base: For a vector option: the default vector the other elements keep.
         scale_by: The option is this gain times the value of the gain ``scale_by`` (e.g.
             ``eps0_ratio`` sets ``eps0 = eps0_ratio * eps_max``, which keeps eps0 below eps_max).
         valid: The values the controller accepts, ``(lo, hi)`` inclusive (a log gain must
             also be > 0).
         doc: One line: what it is, with its unit.
+        default: The value that gives the controller's own default (a tune's first trial when
+            every gain of its space has one); None: the default is not a point of the space.
     """
 
     name: str
@@ -62,6 +66,8 @@ class Gain:
     valid: tuple[float, float] = (0.0, math.inf)
     doc: str = ""
     scale_by: str | None = None
+    key: str | None = None
+    default: float | None = None
 
     def check(self, value: Any, where: str = "") -> float | int:
         """The value as the gain's type, or ConfigurationError naming the gain and its range."""
@@ -99,6 +105,14 @@ def search_space(controller: str) -> dict[str, Gain]:
     return {g.name: g for g in space}
 
 
+def default_point(space: Mapping[str, Gain]) -> dict[str, float | int] | None:
+    """The gains that give the controller's defaults, when every gain of ``space`` has one in range."""
+    point = {n: g.default for n, g in space.items()}
+    if any(v is None or not g.low <= v <= g.high for v, g in zip(point.values(), space.values())):
+        return None
+    return {n: (int(v) if space[n].integer else float(v)) for n, v in point.items() if v is not None}
+
+
 def check_gains(controller: str, gains: Mapping[str, Any], where: str = "") -> dict[str, float | int]:
     """Gains checked against the controller's space: every name known, every value in range."""
     space = search_space(controller)
@@ -132,6 +146,8 @@ def gains_to_options(
             if gain.scale_by not in checked:
                 raise ConfigurationError(f'Gain "{name}" scales gain "{gain.scale_by}": give both')
             options[option] = value * checked[gain.scale_by]
+        elif gain.key is not None:
+            options[option] = {**options.get(option, defaults.get(option, {})), gain.key: value}
         elif gain.index is None:
             options[option] = value
         else:

@@ -337,8 +337,8 @@ class SlotineLi(Controller):
 
     name = "slotine-li"
     search_space = (
-        Gain("lam", 1.0, 100.0, doc="bandwidth lam [1/s] (all joints)"),
-        Gain("gamma", 0.01, 1000.0, doc="adaptation gain Gamma's scale"),
+        Gain("lam", 1.0, 100.0, default=12.0, doc="bandwidth lam [1/s] (all joints)"),
+        Gain("gamma", 0.01, 1000.0, default=DEFAULT_GAMMA, doc="adaptation gain Gamma's scale"),
     )
     member_arrays = ("_lam", "_kd", "_gamma")
     state_arrays = ("a_hat", "_pending", "_last_s")

@@ -72,9 +72,9 @@ class SlidingMode(Controller):
 
     name = "smc"
     search_space = (
-        Gain("lam", 1.0, 100.0, doc="bandwidth lam [1/s] (all joints)"),
-        Gain("kappa", 1.0, 1000.0, doc="robust gain per unit inertia kappa [rad/s^2]"),
-        Gain("phi", 0.01, 10.0, doc="boundary-layer width phi [rad/s]"),
+        Gain("lam", 1.0, 100.0, default=12.0, doc="bandwidth lam [1/s] (all joints)"),
+        Gain("kappa", 1.0, 1000.0, default=DEFAULT_KAPPA, doc="robust gain per unit inertia kappa [rad/s^2]"),
+        Gain("phi", 0.01, 10.0, default=DEFAULT_PHI, doc="boundary-layer width phi [rad/s]"),
     )
     member_arrays = ("_kd", "_kp", "_k", "_phi")
     state_arrays = ("int_e", "_pending", "_last_s")

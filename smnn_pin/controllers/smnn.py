@@ -136,7 +136,7 @@ class SMNN(Controller):
     name = "smnn"
     uses_seed = True
     search_space: tuple[Gain, ...] = (
-        Gain("lam", 1.0, 100.0, doc="bandwidth lam [1/s] (all joints)"),
+        Gain("lam", 1.0, 100.0, default=PAPER_LAM, doc="bandwidth lam [1/s] (all joints)"),
         *(
             Gain(
                 f"eta{i + 1}",
@@ -145,11 +145,12 @@ class SMNN(Controller):
                 option="eta",
                 index=i,
                 base=PAPER_ETA,
+                default=PAPER_ETA[i],
                 doc=f"learning rate eta{i + 1}",
             )
             for i in range(5)
         ),
-        Gain("hidden", 3, 30, log=False, integer=True, valid=(1, 1000), doc="hidden neurons"),
+        Gain("hidden", 3, 30, log=False, integer=True, valid=(1, 1000), default=20, doc="hidden neurons"),
     )
     #: Whether a learning rate may be 0 (that law frozen); the literal law needs all five > 0.
     eta_may_be_zero = False

@@ -23,7 +23,7 @@ from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 
-from ...controllers.gains import Gain, check_gains, gains_to_options, search_space
+from ...controllers.gains import Gain, check_gains, default_point, gains_to_options, search_space
 from ...exceptions import ConfigurationError, Interrupted
 from ...scenario import Scenario
 from ..interrupts import as_interrupted, shielded, sigterm_raises
@@ -247,7 +247,9 @@ def tune(
         workers: Local worker processes (default: the cores).
         threads: Threads per batch.
         seed: Seed of the sampler (TPE).
-        start: Gains of a first trial (e.g. your current ones), enqueued before sampling.
+        start: Gains of a first trial (e.g. your current ones), enqueued before sampling. The
+            controller's defaults are enqueued next when every gain of the space has its
+            default within its range.
         storage: ``journal`` (``out/study.journal``) or ``sqlite`` (``out/study.db``).
         resume: Continue the study in ``out`` (same settings).
         progress: A progress bar over trials on stderr.
@@ -317,8 +319,12 @@ def tune(
     )
     study.sampler = sampler
     _fail_stale(study)
-    if start and not study.get_trials(deepcopy=False):
-        study.enqueue_trial(dict(start))
+    if not study.get_trials(deepcopy=False):
+        if start:
+            study.enqueue_trial(dict(start))
+        point = default_point(gains_space)
+        if point is not None and point != start:
+            study.enqueue_trial(point)  # the defaults, when the space holds them: the sampler knows them
 
     from tqdm import tqdm
 
