@@ -17,11 +17,12 @@ import math
 import time
 from pathlib import Path
 
+from smnn_pin.batch import RobotCache
 from smnn_pin.controllers.gains import gains_to_options, read_gains
 from smnn_pin.scenario import Scenario
 from smnn_pin.studies.sweep import Sweep, run_sweep
 from smnn_pin.studies.tune import tune
-from smnn_pin.studies.tune.objective import row_value
+from smnn_pin.studies.tune.objective import row_value, torque_limits
 
 ROBOTS = ("ur10", "xarm7", "panda")
 CONTROLLERS = ("smnn:practical", "slotine-li")
@@ -36,6 +37,7 @@ def base(robot: str, controller: str) -> Scenario:
 def evaluate(sc: Scenario, workers: int) -> dict[str, dict[str, float]]:
     """After-payload RMS (and robustness) per case/seed of a scenario's controller and options."""
     result = run_sweep(Sweep(sc, dict(EVAL), robustness=True), workers=workers, progress=False)
+    limits = torque_limits(sc, RobotCache().robot(sc))
     out = {}
     for row in result.rows:
         run_sc = sc.with_(case=row["case"], seed=row["seed"])
@@ -45,6 +47,9 @@ def evaluate(sc: Scenario, workers: int) -> dict[str, dict[str, float]]:
             "p1": row["rms_e_p1"],
             "p2": row["rms_e_p2"],
             "robustness": row["robustness"],
+            # the worst joint's mean |tau_k - tau_k-1| and peak torque over its limit
+            "chattering": max(row[f"chattering_j{j}"] / lim for j, lim in enumerate(limits)),
+            "peak": max(row[f"peak_tau_j{j}"] / lim for j, lim in enumerate(limits)),
             "diverged": bool(row["diverged"]),
         }
     return out
@@ -114,6 +119,12 @@ def _f(x: float | None) -> str:
     return f"{x:.3g}"
 
 
+def seen(study: dict) -> str:
+    """The runs the tunes saw (seed 0 of their cases)."""
+    cases = sorted({c for e in study.values() for k, v in e.items() if k != "ct" for c in v["tune_cases"]})
+    return " and ".join(f"Case {c} seed 0" for c in cases)
+
+
 def markdown(study: dict) -> str:
     """The study's two tables."""
     lines = [
@@ -133,7 +144,7 @@ def markdown(study: dict) -> str:
             )
     lines += [
         "",
-        "RMS error after the payload [rad] per run (Case 2 seed 0: tuned on; the others: not seen);",
+        f"RMS error after the payload [rad] per run ({seen(study)}: tuned on; the others: not seen);",
         "in brackets, CT's error divided by the controller's (> 1: better than CT).",
         "",
     ]
@@ -156,6 +167,27 @@ def markdown(study: dict) -> str:
                     ratio = ct[k]["after"] / v if v and math.isfinite(v) else float("nan")
                     cells.append(f"{_f(v)} ({_f(ratio)}x)")
                 lines.append(f"| {robot} | `{c}` {label} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "The worst run's chattering (the worst joint's mean |tau_k - tau_k-1| per sample) and peak "
+        "torque, as shares of the joint's limit, over the six runs:",
+        "",
+        "| robot | controller | chattering / limit: default | tuned | peak / limit: default | tuned |",
+        "|---|---|---|---|---|---|",
+    ]
+    for robot, entry in study.items():
+        ct = entry["ct"]["eval"]
+        worst = {m: max(v[m] for v in ct.values()) for m in ("chattering", "peak")}
+        lines.append(f"| {robot} | `ct` | {_f(worst['chattering'])} | | {_f(worst['peak'])} | |")
+        for c in CONTROLLERS:
+            if c not in entry or entry[c]["tuned"] is None:
+                continue
+            cells = [
+                _f(max(v[m] for v in entry[c][label].values()))
+                for m in ("chattering", "peak")
+                for label in ("default", "tuned")
+            ]
+            lines.append(f"| {robot} | `{c}` | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 

@@ -93,6 +93,35 @@ def test_a_space_where_every_trial_diverges_has_no_feasible_trial(tmp_path, caps
     assert not (out / "gains.toml").exists()
 
 
+def test_gains_that_chatter_are_infeasible(tmp_path, capsys):
+    out = tmp_path / "t"
+    # CT on the paper's arm steps its torque by far more than 1e-7 of the 1000 N m limit per sample
+    code = main(
+        ["tune", *FLAGS, "--trials", "3", "--space", "lam=5:20", "--case", "1", "--workers", "1"]
+        + ["--chattering-bound", "1e-7", "--out", str(out), "--no-progress", "--no-figures"]
+    )
+    assert code == 1 and "no feasible trial in 3 trials" in capsys.readouterr().err
+    rows = _trials(out)
+    assert rows and all(r["c_diverged"] == 0 and r["c_chattering"] > 0 and not r["feasible"] for r in rows)
+    assert all(r["c_torque"] <= 0 and r["c_robustness"] <= 0 for r in rows)  # chattering alone
+    with pytest.raises(SystemExit) as exit_:
+        main(["tune", *FLAGS, "--trials", "1", "--chattering-bound", "0", "--out", str(tmp_path / "u")])
+    assert exit_.value.code == 2 and "expected a number > 0 or none, got '0'" in capsys.readouterr().err
+
+
+def test_the_chattering_constraint_is_the_worst_joints_share_of_its_limit():
+    from smnn_pin.studies.tune.objective import constraints
+
+    rows = [
+        {"chattering_j0": 2.0, "chattering_j1": 0.5, "peak_tau_j0": 50.0, "peak_tau_j1": 5.0},
+        {"chattering_j0": 9.0, "chattering_j1": 9.0, "divergence": "pruned at 1 s", "diverged": True},
+    ]
+    limits = np.array([100.0, 10.0])
+    # shares 0.02 and 0.05 (the pruned run's partial run does not count): 0.05 - 0.01
+    assert constraints(rows, limits, None, 0.01) == [0.0, -0.5, 0.0, pytest.approx(0.04, rel=1e-12)]
+    assert constraints(rows, limits, None, None)[3] == 0.0
+
+
 def test_gains_files_name_the_bad_gain(tmp_path, capsys):
     bad = tmp_path / "gains.toml"
     bad.write_text('controller = "smnn:practical"\n[gains]\nlam_factor = 1.5\nlam = 3.0\n')

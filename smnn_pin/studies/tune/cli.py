@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from typing import Any
 
@@ -45,6 +46,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         space=parse_space(args.space),
         objective=args.objective,
         robustness_bound=None if args.no_robustness else args.robustness_bound,
+        chattering_bound=args.chattering_bound,
         prune_factor=None if args.no_prune else args.prune_factor,
         batch=args.batch,
         executor=args.dask or "local",
@@ -86,7 +88,7 @@ def add_cli(subparsers: Any) -> None:
     """Add ``smnn-pin tune`` to the CLI."""
     from ...cli import add_scenario_arguments
     from .objective import OBJECTIVES
-    from .study import PRUNE_FACTOR, ROBUSTNESS_BOUND, STORAGES
+    from .study import CHATTERING_BOUND, PRUNE_FACTOR, ROBUSTNESS_BOUND, STORAGES
 
     p = subparsers.add_parser(
         "tune",
@@ -122,6 +124,14 @@ def add_cli(subparsers: Any) -> None:
     )
     p.add_argument("--no-robustness", action="store_true", help="no robustness constraint (no twin runs)")
     p.add_argument(
+        "--chattering-bound",
+        type=_bound_or_none,
+        default=CHATTERING_BOUND,
+        metavar="X|none",
+        help="constraint: each joint's mean |tau_k - tau_k-1| at most X of its limit per sample "
+        f"(default {CHATTERING_BOUND}; none: no bound)",
+    )
+    p.add_argument(
         "--prune-factor",
         type=float,
         default=PRUNE_FACTOR,
@@ -142,3 +152,16 @@ def add_cli(subparsers: Any) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-figures", action="store_true", help="no figures in report.md")
     p.set_defaults(func=cmd_tune)
+
+
+def _bound_or_none(text: str) -> float | None:
+    """``--chattering-bound``: a number > 0, or ``none``."""
+    if text.strip().lower() == "none":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0 or none, got {text!r}") from None
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"expected a number > 0 or none, got {text!r}")
+    return value

@@ -16,7 +16,11 @@ and a run's ``metrics.json`` (``smnn-pin run --gains`` reproduces a trial).
 **Constraints** (each <= 0 when met; Optuna's samplers take them as constraints):
 the number of runs that diverged; the largest peak torque over the limit (the
 scenario's ``torque_limit``, else the URDF effort limits), as ``peak / limit - 1``;
-the largest robustness (:mod:`smnn_pin.batch.robustness`) minus its bound.
+the largest robustness (:mod:`smnn_pin.batch.robustness`) minus its bound; the
+largest chattering over the limit (each joint's mean ``|tau_k - tau_k-1|`` per sample
+divided by its limit, the zoo's "chattering / limit") minus its bound. The last one is
+what keeps a tune's best gains runnable on an arm: without it the best of 30 trials on
+UR10 (Case 2) stepped joint 1's torque by 14 N m per sample on average, 90x the defaults.
 
 **Pruning** (:class:`PhasePruner`): the squared error of a window only adds up,
 so at a time t inside the window, the error so far divided by the whole window's
@@ -48,7 +52,7 @@ OBJECTIVES = {
 #: Cap of an objective or constraint value that is not finite (a lost run).
 CAP = 1e6
 #: Constraint names, in the order Optuna gets them.
-CONSTRAINTS = ("diverged", "torque", "robustness")
+CONSTRAINTS = ("diverged", "torque", "robustness", "chattering")
 #: Prefix of the ``divergence`` of a pruned run.
 PRUNED = "pruned"
 
@@ -154,9 +158,16 @@ def is_pruned(row: Mapping[str, Any]) -> bool:
 
 
 def constraints(
-    rows: Sequence[Mapping[str, Any]], limits: np.ndarray | None, bound: float | None
+    rows: Sequence[Mapping[str, Any]],
+    limits: np.ndarray | None,
+    bound: float | None,
+    chattering_bound: float | None = None,
 ) -> list[float]:
-    """The trial's constraint values (each <= 0 when met; :data:`CONSTRAINTS` order)."""
+    """The trial's constraint values (each <= 0 when met; :data:`CONSTRAINTS` order).
+
+    ``bound``: the robustness bound; ``chattering_bound``: the chattering bound, a share of
+    the limit per sample (needs ``limits``); None: that constraint is always met (0).
+    """
     diverged = sum(1 for r in rows if r.get("diverged") and not is_pruned(r))
     over = 0.0
     if limits is not None:
@@ -173,7 +184,17 @@ def constraints(
         vals = [float(r.get("robustness", math.nan)) for r in rows if not is_pruned(r)]
         vals = [v for v in vals if not math.isnan(v)]
         rob = capped(max(vals) - bound) if vals else 0.0
-    return [float(diverged), over, rob]
+    chat = 0.0
+    if chattering_bound is not None and limits is not None:
+        shares = [
+            float(r.get(f"chattering_j{j}", math.nan)) / lim
+            for r in rows
+            for j, lim in enumerate(limits)
+            if not is_pruned(r) and math.isfinite(lim)
+        ]
+        finite = [x for x in shares if not math.isnan(x)]
+        chat = capped(max(finite) - chattering_bound) if finite else 0.0
+    return [float(diverged), over, rob, chat]
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -185,7 +185,8 @@ def _report(
         f"Objective: {plan.objective} ({obj.OBJECTIVES[plan.objective]}), pooled over cases "
         f"{', '.join(map(str, plan.cases))} and seeds {', '.join(map(str, plan.seeds))}; horizon "
         f"{base.horizon:g} s; torque limit {base.torque_limit or 'none (constraint: URDF effort limits)'}; "
-        f"robustness bound {plan.robustness_bound}; pruning factor {plan.prune_factor}.",
+        f"robustness bound {plan.robustness_bound}; chattering bound {plan.chattering_bound} of the "
+        f"limit per sample; pruning factor {plan.prune_factor}.",
         "",
         f"Trials finished: {counts['complete'] + counts['pruned'] + counts['fail']} "
         f"({counts['complete']} complete, {counts['feasible']} feasible, {counts['pruned']} pruned, "
@@ -215,11 +216,22 @@ def _report(
             g = plan.space[name]
             lines.append(f"| {name} | {value:.4g} | [{g.low:g}, {g.high:g}] {'log' if g.log else 'linear'} |")
         lines.append("")
-        lines += ["| run | default | tuned |", "|---|---|---|"]
+        lines += [
+            "Objective per run; the worst joint's chattering (mean |tau_k - tau_k-1|) and peak torque "
+            "as shares of its limit:",
+            "",
+            "| run | default | tuned | chattering / limit: default | tuned | peak / limit: default | tuned |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for (sc, _, m_def), (_, _, m_best) in zip(default_runs, best_runs):
             d = obj.metrics_value(m_def, sc, plan.objective)
             b = obj.metrics_value(m_best, sc, plan.objective)
-            lines.append(f"| case {sc.case}, seed {sc.seed} | {d:.4g} | {b:.4g} |")
+            shares = [
+                _share(m, key, plan.limits) for key in ("chattering", "peak_torque") for m in (m_def, m_best)
+            ]
+            lines.append(
+                f"| case {sc.case}, seed {sc.seed} | {d:.4g} | {b:.4g} | " + " | ".join(shares) + " |"
+            )
         lines.append("")
     for key, title in (
         ("history", "Optimisation history"),
@@ -231,3 +243,11 @@ def _report(
     path = out / "report.md"
     path.write_text("\n".join(lines))
     return path
+
+
+def _share(metrics: Mapping[str, Any], key: str, limits: Any) -> str:
+    """The worst joint's ``metrics[key]`` over its limit, as text ("-" without limits)."""
+    if limits is None:
+        return "-"
+    values = [float(v) / lim for v, lim in zip(metrics[key], limits) if math.isfinite(lim) and lim > 0]
+    return f"{max(values):.3g}" if values else "-"

@@ -35,6 +35,10 @@ STUDY_NAME = "smnn-pin-tune"
 STORAGES = {"journal": "study.journal", "sqlite": "study.db"}
 #: Default robustness bound (issue 24's 5 %).
 ROBUSTNESS_BOUND = 0.05
+#: Default chattering bound: each joint's mean |tau_k - tau_k-1| at most this share of its limit
+#: per sample (1 %: at 1 kHz, 10 limits of torque travel per second; a 0.5 Hz sinusoid over
+#: the whole range travels 2 per second).
+CHATTERING_BOUND = 0.01
 #: Default pruning factor (prune a trial sure to end above factor x the best).
 PRUNE_FACTOR = 2.0
 #: Decision times of the pruner: every PRUNE_EVERY seconds inside the objective's window.
@@ -156,6 +160,7 @@ class _Plan:
     robustness_bound: float | None
     prune_factor: float | None
     limits: np.ndarray | None
+    chattering_bound: float | None = None
 
     def scenarios(self, options: Mapping[str, Any]) -> list[Scenario]:
         opts = {**self.base.controller_options, **options}
@@ -174,6 +179,7 @@ class _Plan:
             "space": {n: [g.low, g.high, "log" if g.log else "linear"] for n, g in self.space.items()},
             "objective": self.objective,
             "robustness_bound": self.robustness_bound,
+            "chattering_bound": self.chattering_bound,
             "prune_factor": self.prune_factor,
         }
 
@@ -181,7 +187,8 @@ class _Plan:
         self, scenarios: Sequence[Scenario], rows: Sequence[Mapping[str, Any]]
     ) -> tuple[float, list[float]]:
         values = [obj.row_value(r, sc, self.objective) for sc, r in zip(scenarios, rows)]
-        return obj.capped(obj.pool_runs(values)), obj.constraints(rows, self.limits, self.robustness_bound)
+        cons = obj.constraints(rows, self.limits, self.robustness_bound, self.chattering_bound)
+        return obj.capped(obj.pool_runs(values)), cons
 
     def pruner(self, trials: Sequence[int], upper: float) -> obj.PhasePruner | None:
         if self.prune_factor is None or not math.isfinite(upper) or self.objective == "ee":
@@ -216,6 +223,7 @@ def tune(
     space: Mapping[str, tuple[float, float]] | None = None,
     objective: str = "after",
     robustness_bound: float | None = ROBUSTNESS_BOUND,
+    chattering_bound: float | None = CHATTERING_BOUND,
     prune_factor: float | None = PRUNE_FACTOR,
     batch: int = 8,
     executor: Any = None,
@@ -241,6 +249,8 @@ def tune(
         space: Narrowed ranges ``name -> (low, high)`` (the class's scales are kept).
         objective: One of :data:`~smnn_pin.studies.tune.objective.OBJECTIVES`.
         robustness_bound: Constraint on the robustness (a twin run per run); None: no twin runs.
+        chattering_bound: Constraint on each joint's chattering as a share of its limit per
+            sample (:data:`CHATTERING_BOUND`); None: none.
         prune_factor: Prune a trial sure to end above this x the best (None: no pruning).
         batch: Trials per lockstep batch (one batch per executor slot per round).
         executor: None/"local", a Dask scheduler address, a ``distributed.Client``.
@@ -277,6 +287,8 @@ def tune(
         raise ConfigurationError(f'Unknown storage "{storage}"; valid storages: {list(STORAGES)}')
     if robustness_bound is not None and not (robustness_bound >= 0):
         raise ConfigurationError(f"robustness_bound must be >= 0, got {robustness_bound}")
+    if chattering_bound is not None and not (chattering_bound > 0 and math.isfinite(chattering_bound)):
+        raise ConfigurationError(f"chattering_bound must be finite and > 0, got {chattering_bound}")
     if prune_factor is not None and not (prune_factor >= 1):
         raise ConfigurationError(f"prune_factor must be >= 1, got {prune_factor}")
     cases, seeds = tuple(int(c) for c in cases), tuple(int(s) for s in seeds)
@@ -297,7 +309,13 @@ def tune(
         robustness_bound,
         prune_factor,
         obj.torque_limits(base, robot),
+        chattering_bound,
     )
+    if chattering_bound is not None and plan.limits is None:
+        raise ConfigurationError(
+            f"The chattering bound is a share of the torque limits, and {robot.name} has none "
+            "(no URDF effort limits, no --torque-limit): give --torque-limit, or --chattering-bound none"
+        )
     _validate_options(plan, {}, robots)  # the base options themselves
     dists = _distributions(gains_space)
     if start:
