@@ -115,9 +115,7 @@ def compiled() -> ModuleType | None:
         return None
     if _MODULE is None:
         if choice == "compiled":
-            raise ConfigurationError(
-                f"{ENV}=compiled, but smnn_pin's compiled kernels {_LOAD_ERROR}"
-            )
+            raise ConfigurationError(f"{ENV}=compiled, but smnn_pin's compiled kernels {_LOAD_ERROR}")
         if not _warned:
             # One line (no source line under it): the numpy path runs, and why.
             warnings.warn_explicit(

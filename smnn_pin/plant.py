@@ -133,7 +133,6 @@ class PayloadEvent:
         return {"t": self.t, "payload": None if self.payload is None else self.payload.to_dict()}
 
 
-
 def initial_state(q0: np.ndarray, v0: np.ndarray | None, nq: int, nv: int) -> tuple[np.ndarray, np.ndarray]:
     """A plant's initial state as float copies: q0 (nq,) and v0 (nv,), v0 zero when None.
 
@@ -147,6 +146,7 @@ def initial_state(q0: np.ndarray, v0: np.ndarray | None, nq: int, nv: int) -> tu
     if v.shape != (nv,):
         raise ShapeError("v0", (nv,), v.shape)
     return q, v
+
 
 class Plant:
     """The simulated (true) system, behind the plant contract :class:`~smnn_pin.plants.SampledPlant`.

@@ -110,7 +110,7 @@ def mujoco_options(spec: Mapping[str, Any] | None) -> dict[str, Any]:
         text = str(value).lower() if not isinstance(value, bool) else ("on" if value else "off")
         if text not in OPTIONS[key]:
             raise ConfigurationError(
-                f'mujoco option {key}={value!r} is not valid; {key} is one of {", ".join(OPTIONS[key])}'
+                f"mujoco option {key}={value!r} is not valid; {key} is one of {', '.join(OPTIONS[key])}"
             )
         out[key] = text
     return out
@@ -636,4 +636,3 @@ class MujocoPlant:
             **{k: v for k, v in self.info.items() if k != "mujoco"},
         }
         return out
-
