@@ -101,7 +101,7 @@ PRESET_URDF_LIMIT = "URDF rule"
 CONTROLLERS: tuple[ZooController, ...] = (
     ZooController("ct", "ct", "lam = 12"),
     ZooController("smc", "smc", "kappa = 20, phi = 0.5"),
-    ZooController("slotine-li", "slotine-li", "gamma = 10 (inertial)"),
+    ZooController("slotine-li", "slotine-li", "gamma = 10 (inertial), normalised (nu = 100, 30)"),
     ZooController("smnn", "smnn", "paper"),
     ZooController("nn", "nn", "paper"),
     ZooController("smnn-rule", WEIGHTED_SMNN, "rule"),
