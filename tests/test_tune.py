@@ -319,5 +319,6 @@ def test_defaults_that_beat_every_trial_are_kept(tmp_path, capsys):
     assert code == 0
     assert "no trial beat the default gains" in capsys.readouterr().out
     assert read_gains(out / "gains.toml") == ("ct", {})
+    assert "trials ran on: local: 1 process(es)" in (out / "report.md").read_text()
     best = json.loads((out / "best" / "case2-seed0" / "metrics.json").read_text())
     assert best["config"]["controller"]["lam"] == [12.0, 12.0]

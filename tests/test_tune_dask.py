@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import distributed
 import psutil
-import pytest
 
 from smnn_pin.cli import main
 from smnn_pin.controllers.gains import read_gains
@@ -27,7 +27,6 @@ def _trials(out: Path) -> list[dict]:
 
 
 def test_tune_on_a_dask_scheduler_address(tmp_path, capsys):
-    distributed = pytest.importorskip("distributed")
     me = psutil.Process()
     before = {p.pid for p in me.children(recursive=True)}
     out = tmp_path / "t"
@@ -62,6 +61,8 @@ def test_tune_on_a_dask_scheduler_address(tmp_path, capsys):
     # every batch ran on the cluster's workers: the default gains' batch and one per trial (batch 1)
     assert len(ran) >= TRIALS + 1
     assert {t["worker"] for t in ran} <= workers
+    # and the report says where they ran
+    assert f"trials ran on: dask: {address} (2 worker thread(s))." in (out / "report.md").read_text()
     # the cluster closed: none of its processes remain, nor any other this test started, but for
     # this interpreter's multiprocessing resource tracker (one per process, started by the first
     # spawn and reused by every later one; it ends with this process)

@@ -190,7 +190,8 @@ def _report(
         "",
         f"Trials finished: {counts['complete'] + counts['pruned'] + counts['fail']} "
         f"({counts['complete']} complete, {counts['feasible']} feasible, {counts['pruned']} pruned, "
-        f"{counts['fail']} failed); this call's wall time {wall:.0f} s.",
+        f"{counts['fail']} failed); this call's wall time {wall:.0f} s; trials ran on: "
+        f"{'; '.join(study.user_attrs.get('executors', [])) or '-'}.",
         "",
     ]
     dv = float(default.get("value", math.nan))

@@ -359,6 +359,9 @@ def tune(
             try:
                 ex = make_executor(executor, workers=workers, threads=threads)
                 with ex.session():
+                    with _storage_write():  # where each call (a resume is another) ran its trials
+                        runs = [*study.user_attrs.get("executors", []), ex.describe()]
+                        study.set_user_attr("executors", runs)
                     if "default" not in study.user_attrs:
                         default = _run_default(plan, ex)
                         with _storage_write():
