@@ -160,7 +160,8 @@ def test_local_worker_processes_give_theassert_same_rows(local):
 
 
 def test_dask_local_cluster_gives_the_local_table(local, tmp_path):
-    distributed = pytest.importorskip("distributed")
+    import distributed  # in the test extra: a missing one is a failure, not a skip
+
     with distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
     ) as cluster:
@@ -189,7 +190,6 @@ def test_dask_local_cluster_gives_the_local_table(local, tmp_path):
 def test_unreachable_scheduler():
     import socket
 
-    pytest.importorskip("distributed")
     # a port this test holds bound but never listens on: connections are refused, and no other
     # worker can bind it meanwhile (a fixed number could be anyone's)
     with socket.socket() as held:

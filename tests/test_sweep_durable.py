@@ -309,7 +309,8 @@ def _sweep_object():
 
 
 def test_dask_worker_killed_mid_sweep_still_gives_the_whole_table(tmp_path, reference):
-    distributed = pytest.importorskip("distributed")
+    import distributed  # in the test extra: a missing one is a failure, not a skip
+
     out = tmp_path / "sw"
     killed: dict[str, object] = {}
     with distributed.LocalCluster(
