@@ -46,8 +46,6 @@ class Gain:
         key: For an entry of a mapping option: its key (``lam_factor`` is
             ``rule_factors["lam"]`` of ``smnn:practical``, a factor on the value its rule makes).
         base: For a vector option: the default vector the other elements keep.
-        scale_by: The option is this gain times the value of the gain ``scale_by`` (e.g.
-            ``eps0_ratio`` sets ``eps0 = eps0_ratio * eps_max``, which keeps eps0 below eps_max).
         valid: The values the controller accepts, ``(lo, hi)`` inclusive (a log gain must
             also be > 0).
         doc: One line: what it is, with its unit.
@@ -65,7 +63,6 @@ class Gain:
     base: tuple[float, ...] = ()
     valid: tuple[float, float] = (0.0, math.inf)
     doc: str = ""
-    scale_by: str | None = None
     key: str | None = None
     default: float | None = None
 
@@ -107,10 +104,12 @@ def search_space(controller: str) -> dict[str, Gain]:
 
 def default_point(space: Mapping[str, Gain]) -> dict[str, float | int] | None:
     """The gains that give the controller's defaults, when every gain of ``space`` has one in range."""
-    point = {n: g.default for n, g in space.items()}
-    if any(v is None or not g.low <= v <= g.high for v, g in zip(point.values(), space.values())):
-        return None
-    return {n: (int(v) if space[n].integer else float(v)) for n, v in point.items() if v is not None}
+    point: dict[str, float | int] = {}
+    for name, g in space.items():
+        if g.default is None or not g.low <= g.default <= g.high:
+            return None
+        point[name] = int(g.default) if g.integer else float(g.default)
+    return point
 
 
 def check_gains(controller: str, gains: Mapping[str, Any], where: str = "") -> dict[str, float | int]:
@@ -142,11 +141,7 @@ def gains_to_options(
     for name, value in checked.items():
         gain = space[name]
         option = gain.option or name
-        if gain.scale_by is not None:
-            if gain.scale_by not in checked:
-                raise ConfigurationError(f'Gain "{name}" scales gain "{gain.scale_by}": give both')
-            options[option] = value * checked[gain.scale_by]
-        elif gain.key is not None:
+        if gain.key is not None:
             options[option] = {**options.get(option, defaults.get(option, {})), gain.key: value}
         elif gain.index is None:
             options[option] = value

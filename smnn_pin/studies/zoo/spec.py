@@ -155,16 +155,11 @@ def gains_column(path: str | Path) -> ZooController:
     keeps its own defaults (key: its name with ``-`` for ``:``, then ``+gains``).
 
     Raises:
-        ConfigurationError: An unreadable file, an unknown gain, a value out of range, or
-            gains that do not make options (e.g. ``eps0_ratio`` without ``eps_max``).
+        ConfigurationError: An unreadable file, an unknown gain, a value out of range.
     """
-    from ...controllers.gains import gains_to_options, read_gains
+    from ...controllers.gains import read_gains
 
     controller, gains = read_gains(path)
-    try:
-        gains_to_options(controller, gains)  # fails here, before any run, on gains that make no options
-    except ConfigurationError as err:
-        raise ConfigurationError(f"The gains file {path}: {err}") from err
     base = next((c for c in CONTROLLERS if c.controller == controller), None)
     key = (base.key if base is not None else controller.replace(":", "-")) + GAINS_SUFFIX
     return ZooController(
