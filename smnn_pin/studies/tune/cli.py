@@ -95,7 +95,8 @@ def add_cli(subparsers: Any) -> None:
         help="tune a controller's gains with Optuna (batched trials, resumable); writes gains.toml",
         conflict_handler="resolve",
         description="Search the controller's declared gain space with Optuna's TPE sampler: trials in "
-        "lockstep batches through the sweep engine, constraints (divergence, torque, robustness), pruning, "
+        "lockstep batches through the sweep engine, constraints (divergence, torque, robustness, "
+        "chattering), pruning, "
         "the study stored in --out (resume with --resume). Writes gains.toml, trials.parquet, report.md.",
     )
     add_scenario_arguments(p)

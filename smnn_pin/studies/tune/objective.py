@@ -169,16 +169,8 @@ def constraints(
     the limit per sample (needs ``limits``); None: that constraint is always met (0).
     """
     diverged = sum(1 for r in rows if r.get("diverged") and not is_pruned(r))
-    over = 0.0
-    if limits is not None:
-        ratios = [
-            float(r.get(f"peak_tau_j{j}", math.nan)) / lim
-            for r in rows
-            for j, lim in enumerate(limits)
-            if not is_pruned(r)
-        ]
-        finite = [x for x in ratios if not math.isnan(x)]
-        over = capped(max(finite) - 1.0) if finite else 0.0
+    peak = None if limits is None else _worst_share(rows, "peak_tau", limits)
+    over = 0.0 if peak is None else capped(peak - 1.0)
     rob = 0.0
     if bound is not None:
         vals = [float(r.get("robustness", math.nan)) for r in rows if not is_pruned(r)]
@@ -186,15 +178,21 @@ def constraints(
         rob = capped(max(vals) - bound) if vals else 0.0
     chat = 0.0
     if chattering_bound is not None and limits is not None:
-        shares = [
-            float(r.get(f"chattering_j{j}", math.nan)) / lim
-            for r in rows
-            for j, lim in enumerate(limits)
-            if not is_pruned(r) and math.isfinite(lim)
-        ]
-        finite = [x for x in shares if not math.isnan(x)]
-        chat = capped(max(finite) - chattering_bound) if finite else 0.0
+        worst = _worst_share(rows, "chattering", limits)
+        chat = 0.0 if worst is None else capped(worst - chattering_bound)
     return [float(diverged), over, rob, chat]
+
+
+def _worst_share(rows: Sequence[Mapping[str, Any]], metric: str, limits: np.ndarray) -> float | None:
+    """The largest ``row[f"{metric}_j{j}"] / limits[j]`` over the rows not pruned (None: no value)."""
+    shares = [
+        float(r.get(f"{metric}_j{j}", math.nan)) / lim
+        for r in rows
+        if not is_pruned(r)
+        for j, lim in enumerate(limits)
+    ]
+    finite = [x for x in shares if not math.isnan(x)]
+    return max(finite) if finite else None
 
 
 @dataclass(frozen=True)

@@ -247,8 +247,7 @@ def _report(
 
 
 def _share(metrics: Mapping[str, Any], key: str, limits: Any) -> str:
-    """The worst joint's ``metrics[key]`` over its limit, as text ("-" without limits)."""
+    """The worst joint's ``metrics[key]`` over its limit (finite, > 0: the tune's), as text ("-": none)."""
     if limits is None:
         return "-"
-    values = [float(v) / lim for v, lim in zip(metrics[key], limits) if math.isfinite(lim) and lim > 0]
-    return f"{max(values):.3g}" if values else "-"
+    return f"{max(float(v) / lim for v, lim in zip(metrics[key], limits)):.3g}"
