@@ -116,7 +116,7 @@ class ControlLoop:
         self.controller: Controller = built.controller
         records = {"scenario": recorded_scenario(scenario, built.robot), "model": robot_record(built.robot)}
         if sensor is None and scenario.sensor is not None:
-            sensor = make_sensor(scenario.sensor, scenario.seed)
+            sensor = make_sensor(scenario.sensor, scenario.seed, robot=built.robot)
         self.sensor = sensor
         self.horizon, self.ts = float(scenario.horizon), float(scenario.ts)
         self.substep = float(scenario.substep)

@@ -15,6 +15,15 @@ electronics would give the controller:
   discretised exactly for a held input (see :class:`LowPass`), started at the
   first sample's value.
 
+Continuous joints (nq = 2 per joint: cos, sin; nv = 1) need the sensor to know where each
+joint's coordinates are (:meth:`JointSensor.bind` with the robot; :func:`make_sensor` binds it
+when given the robot). Such a joint's encoder reads its angle ``atan2(sin, cos)`` in (-pi, pi],
+quantized to the nearest count (a whole count: within half a count of the true angle), and gives
+the controller the cos and sin of that reading. Its velocity by differences is the wrapped
+difference of two readings, ``wrap(a_k - a_{k-1}) / (t_k - t_{k-1})`` with ``wrap`` into
+[-pi, pi): the difference of the unwrapped angle for any motion slower than half a turn per
+sample. Noise and low-pass act on that velocity as on any other.
+
 The exact sensor is ``sensor=None`` in :func:`~smnn_pin.loop.simulate`
 (no object at all). Scenarios describe a sensor as a plain dict of the
 :class:`JointSensor` arguments (see :func:`make_sensor`).
@@ -24,6 +33,7 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import dataclass
 from typing import Any, Mapping, Protocol, Sequence
 
 import numpy as np
@@ -105,6 +115,48 @@ class LowPass:
         return self._y[0].copy()
 
 
+@dataclass(frozen=True)
+class JointLayout:
+    """Where a robot's joints' coordinates are: (q, v) indices of 1-coordinate and continuous joints.
+
+    Attributes:
+        nq: Configuration size.
+        nv: Velocity size.
+        lin_q: q index of each 1-coordinate joint (revolute, prismatic).
+        lin_v: Its v index.
+        cont_q: q index of each continuous joint's cos (its sin follows).
+        cont_v: Its v index.
+    """
+
+    nq: int
+    nv: int
+    lin_q: np.ndarray
+    lin_v: np.ndarray
+    cont_q: np.ndarray
+    cont_v: np.ndarray
+
+    @classmethod
+    def of(cls, model: Any) -> JointLayout:
+        """The layout of a Pinocchio model's joints (a joint with nq = 2, nv = 1 is continuous)."""
+        joints = [model.joints[i] for i in range(1, model.njoints)]
+        lin = [j for j in joints if j.nq == j.nv]
+        cont = [j for j in joints if j.nq == 2 and j.nv == 1]
+        if len(lin) + len(cont) != len(joints):
+            raise ConfigurationError("The sensor reads revolute, prismatic and continuous joints only")
+
+        def idx(js: list[Any], attr: str) -> np.ndarray:
+            return np.array([getattr(j, attr) for j in js], dtype=int)
+
+        return cls(
+            int(model.nq),
+            int(model.nv),
+            idx(lin, "idx_q"),
+            idx(lin, "idx_v"),
+            idx(cont, "idx_q"),
+            idx(cont, "idx_v"),
+        )
+
+
 class JointSensor:
     """Encoder, velocity source, noise and low-pass (see the module docstring), for B members.
 
@@ -168,7 +220,21 @@ class JointSensor:
         self._omega = np.array([0.0 if self.filter is None else self.filter.omega[0]])
         self._seeds = np.array([self.seed])
         self.size = 1
+        #: The robot's joint layout (:meth:`bind`), or None: every coordinate is a joint's own.
+        self.layout: JointLayout | None = None
         self.reset()
+
+    def bind(self, robot: Any) -> JointSensor:
+        """Tell the sensor where the robot's joint coordinates are (needed with continuous joints).
+
+        Args:
+            robot: A :class:`~smnn_pin.robot.Robot` (its Pinocchio model's joints are read).
+
+        Returns:
+            This sensor, bound.
+        """
+        self.layout = JointLayout.of(robot.model)
+        return self
 
     @classmethod
     def stack(cls, sensors: Sequence[JointSensor | None]) -> JointSensor:
@@ -177,6 +243,7 @@ class JointSensor:
             raise ConfigurationError("Cannot stack zero sensors")
         members = [JointSensor() if s is None else s for s in sensors]
         out = copy.copy(members[0])
+        out.layout = next((m.layout for m in members if m.layout is not None), None)
         for name in cls.member_arrays:
             setattr(out, name, np.concatenate([getattr(m, name) for m in members]))
         out.size = len(members)
@@ -212,31 +279,73 @@ class JointSensor:
         self._lp_gain = np.zeros((0, 1))  # other members: a new gain
 
     def quantize(self, q: np.ndarray) -> np.ndarray:
-        """Encoder readings of ``q`` (B, nq): nearest multiple of each resolution (exact members: q)."""
+        """Encoder readings of ``q`` (B, nq): nearest multiple of each resolution (exact members: q).
+
+        A continuous joint (a bound sensor) reads the nearest count of its angle, as its cos and sin.
+        """
         out = np.array(q, dtype=float)
         rows = self._quantized
-        if rows.size:
-            res = self._res[rows, None]
+        if not rows.size:
+            return out
+        res = self._res[rows, None]
+        layout = self.layout
+        if layout is None or not layout.cont_q.size or layout.nq != out.shape[-1]:
             out[rows] = res * np.round(out[rows] / res)
+            return out
+        part, lin, cos = out[rows], layout.lin_q, layout.cont_q
+        part[:, lin] = res * np.round(part[:, lin] / res)
+        angle = res * np.round(np.arctan2(part[:, cos + 1], part[:, cos]) / res)
+        part[:, cos], part[:, cos + 1] = np.cos(angle), np.sin(angle)
+        out[rows] = part
         return out
+
+    def _continuous(self, q: np.ndarray, v: np.ndarray) -> JointLayout | None:
+        """The layout when the states have continuous joints, None when each coordinate is a joint.
+
+        Raises:
+            ConfigurationError: nq != nv and the sensor is not bound to such a robot.
+        """
+        nq, nv = np.shape(q)[-1], np.shape(v)[-1]
+        layout = self.layout
+        if layout is not None and layout.cont_q.size and (layout.nq, layout.nv) == (nq, nv):
+            return layout
+        if nq != nv:
+            raise ConfigurationError(
+                f"Encoder quantization and finite-difference velocity need nq == nv (no continuous "
+                f"joints) or the sensor bound to the robot (JointSensor.bind), got q {np.shape(q)} "
+                f"and v {np.shape(v)}"
+            )
+        return None
 
     def measure(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Measured (q, q') at sample time ``t`` [s] from the true states (B, nq), (B, nv).
 
         Returns:
             (q_meas (B, nq), v_meas (B, nv)), fresh arrays.
+
+        Raises:
+            ConfigurationError: Continuous joints with an encoder or differences on an unbound sensor.
         """
-        if (self._quantized.size or self._fd.any()) and np.shape(q)[-1] != np.shape(v)[-1]:
-            raise ConfigurationError(
-                f"Encoder quantization and finite-difference velocity need nq == nv (no continuous "
-                f"joints), got q {np.shape(q)} and v {np.shape(v)}"
-            )
+        layout = self._continuous(q, v) if self._quantized.size or self._fd.any() else None
         q_meas = self.quantize(q)
         dt = 0.0 if self._t_prev is None else t - self._t_prev
         v_meas = np.array(v, dtype=float)
+        coords = q_meas
         if self._fd.any():
             fd = self._fd
-            v_meas[fd] = 0.0 if dt <= 0 else (q_meas[fd] - self._q_prev[fd]) / dt  # type: ignore[index]
+            if layout is not None:  # the joints' coordinates: a continuous joint's angle
+                coords = np.empty((q_meas.shape[0], layout.nv))
+                coords[:, layout.lin_v] = q_meas[:, layout.lin_q]
+                cos = layout.cont_q
+                coords[:, layout.cont_v] = np.arctan2(q_meas[:, cos + 1], q_meas[:, cos])
+            if dt <= 0:
+                v_meas[fd] = 0.0
+            else:
+                step = coords[fd] - self._q_prev[fd]  # type: ignore[index]
+                if layout is not None:  # an angle's step, wrapped into [-pi, pi)
+                    cv = layout.cont_v
+                    step[:, cv] = (step[:, cv] + math.pi) % (2.0 * math.pi) - math.pi
+                v_meas[fd] = step / dt
         for b in self._noisy:
             v_meas[b] = v_meas[b] + self._rngs[b].normal(0.0, self._noise[b], size=v_meas.shape[1])
         rows = self._filtered
@@ -252,7 +361,7 @@ class JointSensor:
                 self._y = np.zeros(v_meas.shape)
             self._y[rows] = y
             v_meas[rows] = y
-        self._t_prev, self._q_prev = t, q_meas
+        self._t_prev, self._q_prev = t, coords
         return q_meas, v_meas
 
     def config(self) -> dict[str, Any]:
@@ -270,13 +379,14 @@ class JointSensor:
         }
 
 
-def make_sensor(spec: Mapping[str, Any] | None, seed: int = 0) -> JointSensor | None:
+def make_sensor(spec: Mapping[str, Any] | None, seed: int = 0, robot: Any = None) -> JointSensor | None:
     """A :class:`JointSensor` from a plain-data spec (a scenario's ``sensor`` field).
 
     Args:
         spec: None (exact sensors) or the :class:`JointSensor` keyword arguments;
             ``seed`` defaults to ``seed``.
         seed: Default noise seed (the scenario's).
+        robot: The robot it measures (:meth:`JointSensor.bind`: needed with continuous joints), or None.
 
     Returns:
         The sensor, or None for exact sensors.
@@ -293,4 +403,5 @@ def make_sensor(spec: Mapping[str, Any] | None, seed: int = 0) -> JointSensor | 
     if unknown:
         raise ConfigurationError(f"Unknown sensor options {unknown}; valid options: {list(valid)}")
     options = {"seed": seed, **spec}
-    return JointSensor(**options)
+    sensor = JointSensor(**options)
+    return sensor if robot is None else sensor.bind(robot)

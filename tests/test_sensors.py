@@ -176,3 +176,105 @@ def test_scenario_sensor_is_validated_recorded_and_deterministic():
     assert not np.array_equal(exact.tau, a.tau)
     # CT with a coarse encoder and noisy FD velocity still tracks (the sensor is in the loop)
     assert np.abs(a.e).max() < 0.01
+
+
+# ------------------------------------------------------------------ continuous joints (cos, sin)
+CONTINUOUS_URDF = """<?xml version="1.0"?>
+<robot name="wheel_arm">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="0.1 0 0"/><mass value="1.0"/>
+    <inertia ixx="0.01" iyy="0.02" izz="0.02" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="0.1 0 0"/><mass value="0.5"/>
+    <inertia ixx="0.005" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+    <limit lower="-2" upper="2" effort="50" velocity="3"/></joint>
+  <joint name="j2" type="continuous"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0.2 0 0"/><axis xyz="0 0 1"/><limit effort="20" velocity="3"/></joint>
+</robot>
+"""
+
+
+@pytest.fixture
+def continuous_robot(tmp_path):
+    from smnn_pin.robot import load_robot
+
+    path = tmp_path / "wheel_arm.urdf"
+    path.write_text(CONTINUOUS_URDF)
+    robot = load_robot(path)
+    assert (robot.nq, robot.nv) == (3, 2)  # j1 one coordinate, j2 cos and sin
+    return robot
+
+
+def test_encoder_reads_a_continuous_joint_within_half_a_count(continuous_robot, rng):
+    robot = continuous_robot
+    sensor = JointSensor(counts_per_rev=2**12).bind(robot)
+    r = sensor.resolution
+    angles = rng.uniform(-math.pi, math.pi, size=(2000, 2))
+    angles[:4, 1] = [math.pi, -math.pi, math.pi - 1e-12, -math.pi + r / 3]  # at and near the wrap
+    q = np.array([robot.coords_to_config(a) for a in angles])
+    qm = np.array([sensor.quantize(x[None])[0] for x in q])  # a sensor of one member
+    read = np.array([robot.config_to_coords(x) for x in qm])
+    # the angle the encoder gives is a whole count: atan2 of its own cos and sin, on |angle| <= pi
+    counts = read[:, 1] / r
+    assert_within_rounding(counts, np.round(counts), n=8, scale=math.pi / r)
+    # within half a count of the true angle (wrapped: -pi and pi are one reading), up to atan2's,
+    # cos's and sin's rounding on angles up to pi
+    gap = (read[:, 1] - angles[:, 1] + math.pi) % (2 * math.pi) - math.pi
+    assert_at_most(np.abs(gap), r / 2, n=8, scale=math.pi)
+    assert np.abs(gap).max() > 0.3 * r  # it does quantize (2000 uniform angles: the largest gap ~ r / 2)
+    # the revolute joint's coordinate: the nearest count of it, as before
+    assert_at_most(np.abs(qm[:, 0] - q[:, 0]), r / 2, n=2, scale=math.pi)
+    # cos^2 + sin^2 = 1 of the rebuilt pair, to rounding
+    assert_within_rounding(qm[:, 1] ** 2 + qm[:, 2] ** 2, np.ones(len(qm)), n=4, scale=1.0)
+
+
+def test_finite_differences_across_the_wrap_of_a_continuous_joint(continuous_robot):
+    robot = continuous_robot
+    ts, omega = 1e-3, 7.0  # rad/s: crosses +-pi several times in 2 s
+    exact_fd = JointSensor(velocity="fd").bind(robot)
+    coarse = JointSensor(counts_per_rev=2**14, velocity="fd").bind(robot)
+    r = coarse.resolution
+    v_exact, v_coarse = [], []
+    for k in range(2000):
+        angle = 2.5 + omega * k * ts  # unwrapped; the configuration holds it wrapped (cos, sin)
+        q = robot.coords_to_config(np.array([0.1, angle]))[None]
+        v_exact.append(exact_fd.measure(k * ts, q, np.zeros((1, 2)))[1][0])
+        v_coarse.append(coarse.measure(k * ts, q, np.zeros((1, 2)))[1][0])
+    v_exact, v_coarse = np.array(v_exact)[1:], np.array(v_coarse)[1:]
+    wrapped = np.angle(np.exp(1j * (2.5 + omega * np.arange(2000) * ts)))
+    wraps = np.sum(np.abs(np.diff(wrapped)) > math.pi)
+    assert wraps >= 2  # the motion does cross the wrap
+    # exact positions: every difference is omega (the wrap included), up to atan2's rounding on
+    # angles up to pi divided by ts
+    assert_within_rounding(v_exact[:, 1], np.full(len(v_exact), omega), n=16, scale=math.pi / ts)
+    np.testing.assert_array_equal(v_exact[:, 0], 0.0)  # the revolute joint holds still
+    # the encoder: whole counts per sample (the wrap included), and the right mean speed
+    steps = v_coarse[:, 1] * ts / r
+    assert_within_rounding(steps, np.round(steps), n=16, scale=math.pi / r)
+    # omega ts / r = 18.25 counts a sample: 18 or 19 each time, the wrap (a turn, 16384 counts) never
+    assert set(np.round(steps).astype(int)) == {18, 19}
+    # the counts over the window: the mean is omega to a count per window (r / 2 s = 2e-4 rad/s)
+    assert np.mean(v_coarse[:, 1]) == pytest.approx(omega, abs=2 * r / (len(v_coarse) * ts))
+
+
+def test_an_unbound_sensor_names_bind_and_make_sensor_binds(continuous_robot):
+    sensor = make_sensor({"counts_per_rev": 1024}, robot=continuous_robot)
+    assert sensor is not None and sensor.layout is not None
+    qm, _ = sensor.measure(0.0, continuous_robot.q_home[None], np.zeros((1, 2)))
+    assert qm.shape == (1, 3)
+    with pytest.raises(ConfigurationError, match=r"JointSensor\.bind"):
+        JointSensor(velocity="fd").measure(0.0, np.zeros((1, 3)), np.zeros((1, 2)))
+
+
+def test_kinova_runs_with_the_encoder(tmp_path):
+    """Kinova's continuous joints with the real loop's encoder: the run no longer needs the exact sensor."""
+    spec = {"counts_per_rev": 2**18, "velocity": "fd", "cutoff_hz": 200.0}
+    sc = Scenario(robot="kinova", controller="ct", horizon=0.5, payload_time=None, disturbance_time=None)
+    with_encoder = run(sc.with_(sensor=spec))
+    exact = run(sc)
+    assert with_encoder.config["sensor"]["counts_per_rev"] == 2**18
+    assert not np.array_equal(with_encoder.tau, exact.tau)  # the encoder is in the loop
+    # CT on the 2^18 encoder tracks as on exact states: the quantization (2.4e-5 rad) and the
+    # filtered differences move the error by far less than a milliradian over 0.5 s
+    assert np.all(np.isfinite(with_encoder.e))
+    assert np.abs(with_encoder.e).max() < np.abs(exact.e).max() + 1e-3

@@ -180,7 +180,7 @@ def _run(
         stacked.set_threads(threads, MIN_COLUMNS)
         groups.append((stacked, np.array(members)))
 
-    sensors = [make_sensor(b.scenario.sensor, b.scenario.seed) for b in builts]
+    sensors = [make_sensor(b.scenario.sensor, b.scenario.seed, robot=b.robot) for b in builts]
     sensor = JointSensor.stack(sensors) if any(s is not None for s in sensors) else None
     plants = PlantBatch([b.plant for b in builts], threads, MIN_COLUMNS)
     q0 = np.stack([nominal.coords_to_config(refs[1][0, r]) for r in ref_idx])
