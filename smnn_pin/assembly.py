@@ -155,6 +155,7 @@ def build(scenario: Scenario, robot: Robot | None = None, *, check_step: bool = 
         and s.end_effector in (None, robot.end_effector)
         and (robot.tip, robot.base) == (s.tip, s.base)
         and all(locked_values(robot).get(name) == float(v) for name, v in s.lock_values.items())
+        and robot.balance_inertia == bool(s.balance_inertia)
     )
     rk4 = s.plant == "pinocchio" or mujoco_options(s.mujoco)["integrator"] == "rk4"
     if preloaded:
@@ -168,6 +169,7 @@ def build(scenario: Scenario, robot: Robot | None = None, *, check_step: bool = 
             end_effector=s.end_effector,
             tip=s.tip,
             base=s.base,
+            balance_inertia=bool(s.balance_inertia),
         )
     nv = nominal.nv
     mass = nominal.total_mass()

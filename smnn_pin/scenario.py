@@ -86,6 +86,10 @@ class Scenario:
         plant_seed: The plant error's seed; None: ``seed``.
         record_every: Keep one sample in this many in a run's ``trajectory.npz`` (1: all);
             the metrics are computed from every sample all the same.
+        balance_inertia: A robot option: give each moving link whose principal moments break the
+            triangle inequality the smallest change that makes it valid, in the nominal model and
+            both plants (:mod:`smnn_pin.robot.balance`; the record lists the links); False: such a
+            URDF is refused. A record without it ran without it.
     """
 
     robot: str = PAPER_ROBOT
@@ -122,6 +126,7 @@ class Scenario:
     plant_error: dict[str, Any] = field(default_factory=dict)
     plant_seed: int | None = None
     record_every: int = 1
+    balance_inertia: bool = False
     #: The motion of ``reference``, read once by ``__post_init__`` (per instance; not a field).
     _motion: ClassVar[Any] = None
 
@@ -131,6 +136,8 @@ class Scenario:
         every = self.record_every
         if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
             raise ConfigurationError(f"record_every must be a positive integer, got {every!r}")
+        if not isinstance(self.balance_inertia, (bool, np.bool_)):
+            raise ConfigurationError(f"balance_inertia must be true or false, got {self.balance_inertia!r}")
         make_sensor(self.sensor, self.seed)  # checks the sensor spec
         object.__setattr__(self, "_motion", self._read_motion())  # (reads a trajectory file once)
         if self.case not in (1, 2):

@@ -81,7 +81,12 @@ def robot_for(result: SimulationResult) -> Robot:
         raise ViewerError(f"The result's config names no robot; its keys are {sorted(result.config)}")
     spec = str(spec).removeprefix("example-robot-data:")
     locked = tuple(scenario.get("locked_joints") or ()) or default_locked_joints(spec)
-    robot = load_robot(spec, locked_joints=locked, package_dirs=scenario.get("package_dirs") or ())
+    robot = load_robot(
+        spec,
+        locked_joints=locked,
+        package_dirs=scenario.get("package_dirs") or (),
+        balance_inertia=bool(scenario.get("balance_inertia", False)),
+    )
     if result.q.shape[1] != robot.nq:
         raise ShapeError(f"q of a run on {robot.name}", (len(result.t), robot.nq), result.q.shape)
     return robot

@@ -24,7 +24,14 @@ from ..scenario import Scenario
 def robot_key(scenario: Scenario) -> tuple[Any, ...]:
     """What identifies the robot a scenario loads."""
     locked = scenario_locked_joints(scenario)
-    return (scenario.robot, locked, tuple(scenario.package_dirs), scenario.tip, scenario.base)
+    return (
+        scenario.robot,
+        locked,
+        tuple(scenario.package_dirs),
+        scenario.tip,
+        scenario.base,
+        bool(scenario.balance_inertia),
+    )
 
 
 def batch_key(scenario: Scenario) -> tuple[Any, ...]:
@@ -64,7 +71,12 @@ class RobotCache:
         key = robot_key(scenario)
         if key not in self._robots:
             self._robots[key] = load_robot(
-                scenario.robot, locked_joints=key[1], package_dirs=key[2], tip=key[3], base=key[4]
+                scenario.robot,
+                locked_joints=key[1],
+                package_dirs=key[2],
+                tip=key[3],
+                base=key[4],
+                balance_inertia=key[5],
             )
         return self._robots[key]
 

@@ -149,6 +149,13 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
         default=[],
         help="folder that package:// mesh URIs resolve against (repeatable)",
     )
+    p.add_argument(
+        "--balance-inertia",
+        action="store_true",
+        help="give each link whose principal moments break the triangle inequality I1 + I2 >= I3 the "
+        "smallest change that makes it valid (in the nominal model and both plants; listed on stderr and "
+        "in the record); without it such a URDF is refused",
+    )
     add_plant_arguments(p)
     add_interface_arguments(p)
     add_motion_arguments(p)
@@ -310,6 +317,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         mujoco=mujoco,
         tip=getattr(args, "tip", None),
         base=getattr(args, "base", None),
+        balance_inertia=bool(getattr(args, "balance_inertia", False)),
         **real,
         record_every=getattr(args, "record_every", 1),
     )

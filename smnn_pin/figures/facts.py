@@ -71,6 +71,7 @@ def robot_of(config: Mapping[str, Any]) -> Robot:
         end_effector=scen.get("end_effector"),
         tip=scen.get("tip"),
         base=scen.get("base"),
+        balance_inertia=bool(scen.get("balance_inertia", False)),
     )
 
 

@@ -3,9 +3,11 @@
 See :mod:`smnn_pin.plants.mujoco` for the plant that runs it. The URDF the controller's
 nominal model comes from is compiled with ``fusestatic`` on, visuals discarded,
 ``inertiafromgeom`` off (a link's inertia is its ``<inertial>``, never its meshes) and
-``balanceinertia`` off; locked joints are welded at their lock values, gravity is the nominal
-model's. Collision meshes MuJoCo cannot read (``.dae``) are dropped, and with ``contacts=off``
-every geometry is (dynamics need none); the record lists what was dropped. Or, with ``mjcf``,
+``balanceinertia`` off (a link the robot balanced, :mod:`smnn_pin.robot.balance`, takes the
+nominal model's balanced moments and axes; MuJoCo's own would set them to their mean); locked
+joints are welded at their lock values, gravity is the nominal model's. Collision meshes MuJoCo
+cannot read (``.dae``) are dropped, and with ``contacts=off`` every geometry is (dynamics need
+none); the record lists what was dropped. Or, with ``mjcf``,
 a MuJoCo model as written, its joints matched to the URDF's by name (a joint missing on either
 side is an error). An MJCF's actuators are removed.
 
@@ -147,6 +149,27 @@ def _strip_geometry(mj: Any, spec: Any, robot: Robot, keep_collisions: bool) -> 
     return dropped
 
 
+def _balance(mj: Any, spec: Any, robot: Robot) -> list[str]:
+    """Give each link the robot balanced (``balance_inertia``) the same principal moments and axes.
+
+    MuJoCo's own ``balanceinertia`` would set the three moments to their mean (a larger change than
+    the nominal model's, :mod:`smnn_pin.robot.balance`), so it stays off and the body takes the
+    balanced moments and axes as they are: ``inertia`` and ``iquat`` (the link's inertial frame
+    times the principal axes), no ``fullinertia``. Its I1 + I2 == I3 holds in floating point, so
+    MuJoCo's exact check passes. Returns the links changed.
+    """
+    out = []
+    for link in robot.balanced_inertia:
+        body = spec.body(link.link)
+        quat = np.zeros(4)
+        mj.mju_mat2Quat(quat, (link.frame @ link.axes).flatten())
+        body.fullinertia = np.full(6, np.nan)
+        body.inertia = np.array(link.after, dtype=float)
+        body.iquat = quat
+        out.append(link.link)
+    return out
+
+
 def _weld(mj: Any, spec: Any, joint: Any, value: float) -> None:
     """Weld ``joint`` at ``value``: its body's frame takes the joint's motion, the joint goes."""
     body = joint.parent
@@ -250,6 +273,7 @@ def mujoco_model(robot: Robot, options: Mapping[str, Any]) -> tuple[Any, dict[st
         comp.inertiafromgeom = mj.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
         comp.boundmass, comp.boundinertia = 0.0, BOUND_INERTIA
         spec.strippath = False
+        info["balanced_inertia"] = _balance(mj, spec, robot)
         info["dropped_geoms"] = _strip_geometry(mj, spec, robot, options["contacts"] == "on")
         for name, value in locked.items():
             _weld(mj, spec, spec.joint(name), value)

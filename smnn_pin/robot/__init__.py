@@ -6,12 +6,15 @@
   (:func:`shipped_robots`, :data:`ROBOTS_DIR`) or example-robot-data
   (:func:`example_robot_data_arms`); locking joints; one chain of a tree (:func:`chain_joints`).
 - :mod:`.validation`: what makes a model simulable (:func:`check_urdf`, :func:`inertia_defect`).
+- :mod:`.balance`: the option ``balance_inertia``: the smallest change that makes a link's inertia
+  satisfy the triangle inequality (:class:`BalancedLink`, :class:`InertiaBalancedWarning`).
 - :mod:`.record`: the robot's facts in a run record, and the robot rebuilt from them
   (:func:`robot_record`, :func:`rebuild_robot`).
 """
 
 from __future__ import annotations
 
+from .balance import BalancedLink, InertiaBalancedWarning, balance_moments
 from .loading import (
     ROBOTS_DIR,
     chain_joints,
@@ -27,9 +30,12 @@ from .validation import INERTIA_ROUNDING, check_urdf, inertia_defect
 __all__ = [
     "END_EFFECTOR_PATTERNS",
     "INERTIA_ROUNDING",
+    "BalancedLink",
+    "InertiaBalancedWarning",
     "Payload",
     "ROBOTS_DIR",
     "Robot",
+    "balance_moments",
     "chain_joints",
     "check_robot_record",
     "check_urdf",

@@ -19,6 +19,7 @@ from example_robot_data import robots_loader
 from example_robot_data.utils import RobotLoader, getModelPath, readParamsFromSrdf
 
 from ..exceptions import ConfigurationError, FrameNameError, JointNameError, RobotNotFoundError, URDFError
+from .balance import balance_links, warn_balanced
 from .model import Robot
 from .validation import check_simulable, check_urdf
 
@@ -139,6 +140,7 @@ def load_robot(
     end_effector: str | None = None,
     tip: str | None = None,
     base: str | None = None,
+    balance_inertia: bool = False,
 ) -> Robot:
     """Load a fixed-base robot.
 
@@ -155,6 +157,9 @@ def load_robot(
         tip: Control one chain of a tree: the joints on the path from the root to this link;
             every other joint is locked at its home value (Pinocchio's reduced model).
         base: With ``tip``: the chain starts below this link (its joints above are locked too).
+        balance_inertia: Give each moving link whose principal moments break the triangle inequality
+            the smallest change that makes it valid (:mod:`~smnn_pin.robot.balance`; the robot's
+            ``balanced_inertia`` lists them, and a warning once); False: such a URDF is refused.
 
     Returns:
         The robot.
@@ -210,7 +215,11 @@ def load_robot(
             raise JointNameError(joint_name, names)
         locked_joints = [n for n in names if n not in chain or n in user]
     reduced, q_lock, q_home = _lock(model, q_full, locked_joints, lock_values)
-    check_simulable(reduced, name, q_home, urdf_path)
+    if not isinstance(balance_inertia, bool):
+        raise ConfigurationError(f"balance_inertia must be True or False, got {balance_inertia!r}")
+    balanced = balance_links([full_model, reduced], urdf_path) if balance_inertia else []
+    check_simulable(reduced, name, q_home, urdf_path, {b.link: b.inertia for b in balanced})
+    warn_balanced(name, balanced)
     return Robot(
         reduced,
         name=name,
@@ -224,6 +233,8 @@ def load_robot(
         end_effector=end_effector or tip or sidecar.get("end_effector"),
         tip=tip,
         base=base,
+        balance_inertia=balance_inertia,
+        balanced_inertia=balanced,
     )
 
 

@@ -80,6 +80,8 @@ class Robot:
         end_effector: Name of the end-effector frame (default: guessed).
         tip: The link whose chain this model is (:func:`load_robot`'s ``tip``), for records.
         base: The link the chain starts below (``base``), for records.
+        balance_inertia: Whether the loader was asked to balance link inertias (:mod:`.balance`).
+        balanced_inertia: The links it changed (:class:`~smnn_pin.robot.balance.BalancedLink`).
 
     Raises:
         UnsupportedModelError: Floating base, unsupported joint, or no joint.
@@ -100,6 +102,8 @@ class Robot:
         end_effector: str | None = None,
         tip: str | None = None,
         base: str | None = None,
+        balance_inertia: bool = False,
+        balanced_inertia: Sequence[Any] = (),
     ):
         check_model(model, name)
         self.model = model
@@ -113,6 +117,9 @@ class Robot:
         self.q_lock = None if q_lock is None else np.array(q_lock, dtype=float)
         self.tip = tip
         self.base = base
+        #: The robot option ``balance_inertia``, and the links it changed (empty: none needed it).
+        self.balance_inertia = bool(balance_inertia)
+        self.balanced_inertia: tuple[Any, ...] = tuple(balanced_inertia)
         self.nq: int = model.nq
         self.nv: int = model.nv
         #: True when configuration and velocity spaces coincide (no continuous joint).
@@ -150,6 +157,8 @@ class Robot:
             end_effector=self.end_effector,
             tip=self.tip,
             base=self.base,
+            balance_inertia=self.balance_inertia,
+            balanced_inertia=self.balanced_inertia,
         )
         # Keep the original (payload-free) inertias of this robot.
         other._original_inertias = [pin.Inertia(i) for i in self._original_inertias]

@@ -2,7 +2,9 @@
 
 ``metrics.json``'s config holds a ``model`` record (:func:`robot_record`: robot source, URDF
 path and sha256, locked joints with their values, gravity, end-effector frame, package
-folders, home posture) from which :func:`rebuild_robot` makes the same model again;
+folders, home posture, whether link inertias were balanced and which: ``balance_inertia``,
+``balanced_inertia``, a list, empty when no link needed it) from which :func:`rebuild_robot`
+makes the same model again;
 :func:`check_robot_record` refuses a model that is not the recorded one.
 """
 
@@ -50,6 +52,8 @@ def robot_record(robot: Robot) -> dict[str, Any]:
         "q_home": robot.q_home.tolist(),
         "nq": robot.nq,
         "nv": robot.nv,
+        "balance_inertia": robot.balance_inertia,
+        "balanced_inertia": [b.to_dict() for b in robot.balanced_inertia],
     }
 
 
@@ -79,6 +83,7 @@ def rebuild_robot(record: dict[str, Any]) -> Robot:
         end_effector=record.get("end_effector"),
         tip=record.get("tip"),
         base=record.get("base"),
+        balance_inertia=bool(record.get("balance_inertia", False)),  # a record from before it: False
     )
     check_robot_record(robot, record)
     return robot
@@ -95,6 +100,15 @@ def check_robot_record(robot: Robot, record: dict[str, Any]) -> None:
     for key in ("joint_names", "end_effector", "nq", "nv"):
         if key in record and now[key] != record[key]:
             raise ConfigurationError(f"The rebuilt model's {key} is {now[key]}, the record's {record[key]}")
+    if "balanced_inertia" in record:
+        links, recorded = (
+            [b["link"] for b in now["balanced_inertia"]],
+            [b["link"] for b in record["balanced_inertia"]],
+        )
+        if links != recorded:
+            raise ConfigurationError(
+                f"The rebuilt model balances the inertia of links {links}, the record's {recorded}"
+            )
     if "gravity" in record and not np.allclose(now["gravity"], record["gravity"], rtol=0, atol=1e-12):
         raise ConfigurationError(
             f"The rebuilt model's gravity is {now['gravity']}, the record's {record['gravity']}"

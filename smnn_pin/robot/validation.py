@@ -11,6 +11,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 import pinocchio as pin
@@ -133,10 +134,11 @@ class _UrdfFacts:
     unreadable: dict[str, str]  # link -> what could not be read
     mimic: dict[str, str]  # mimic joint -> the joint it mimics
     no_inertial: list[str]  # links without <inertial>, in the file's order
+    frames: dict[str, np.ndarray]  # link -> rotation of its <inertial><origin rpy> in the link frame
 
 
 def _urdf_facts(urdf_path: Path | None) -> _UrdfFacts:
-    facts = _UrdfFacts({}, {}, {}, [])
+    facts = _UrdfFacts({}, {}, {}, [], {})
     if urdf_path is None or not Path(urdf_path).is_file():
         return facts
     try:
@@ -149,10 +151,13 @@ def _urdf_facts(urdf_path: Path | None) -> _UrdfFacts:
             facts.no_inertial.append(name)
             continue
         mass, inertia = inertial.find("mass"), inertial.find("inertia")
+        origin = inertial.find("origin")
         try:
             m = float(mass.get("value", "0")) if mass is not None else 0.0
             e = {k: float(inertia.get(k, "0")) if inertia is not None else 0.0 for k in _INERTIA_KEYS}
-        except ValueError as err:
+            rpy = [float(x) for x in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split()]
+            facts.frames[name] = np.asarray(pin.rpy.rpyToMatrix(*rpy), dtype=float)
+        except (ValueError, TypeError) as err:
             facts.unreadable[name] = f"unreadable inertial ({err})"
             continue
         J = np.array(
@@ -171,6 +176,23 @@ def _urdf_facts(urdf_path: Path | None) -> _UrdfFacts:
 
 
 _INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+
+
+def link_inertials(urdf_path: Path | None) -> dict[str, tuple[float, np.ndarray, np.ndarray]]:
+    """Each URDF link with a readable ``<inertial>`` -> (mass, inertia, frame), in the file's order.
+
+    The rotational inertia (3, 3) is in the link's inertial frame; the frame is that frame's rotation
+    (3, 3) in the link's frame (``<inertial><origin rpy>``).
+    """
+    facts = _urdf_facts(urdf_path)
+    return {link: (m, J, facts.frames[link]) for link, (m, J) in facts.inertials.items()}
+
+
+#: What the refusal of a triangle inequality's violation adds: the option that balances it.
+BALANCE_HINT = (
+    "balance such links with --balance-inertia (balance_inertia=True: the smallest change of their "
+    "principal moments that satisfies the triangle inequality, listed in the record)"
+)
 
 
 def inertia_defect(mass: float, inertia: np.ndarray) -> str | None:
@@ -196,15 +218,18 @@ def inertia_defect(mass: float, inertia: np.ndarray) -> str | None:
     return None
 
 
-def _moved_links(model: pin.Model) -> set[str]:
+def moved_links(model: pin.Model) -> set[str]:
     """Names of the links whose body frame a joint of ``model`` moves (not fixed to the world)."""
     return {f.name for f in model.frames if f.type == pin.FrameType.BODY and f.parentJoint > 0}
 
 
-def _check_links_and_mimic(model: pin.Model, name: str, urdf_path: Path | None) -> None:
+def _check_links_and_mimic(
+    model: pin.Model, name: str, urdf_path: Path | None, balanced: Mapping[str, np.ndarray] | None = None
+) -> None:
     """Refuse non-physical inertials on moving links, and mimic joints among the controlled ones.
 
-    Links fixed to the world (after locking) do not enter the dynamics and are not checked.
+    Links fixed to the world (after locking) do not enter the dynamics and are not checked. A link in
+    ``balanced`` is checked with that rotational inertia (in its inertial frame) instead of the URDF's.
     Pinocchio parses ``<mimic>`` (``mimic=True``) but its forward dynamics (ABA) does not
     support mimic joints: a mimic joint must be locked (then it no longer follows its primary).
 
@@ -212,12 +237,14 @@ def _check_links_and_mimic(model: pin.Model, name: str, urdf_path: Path | None) 
         UnsupportedModelError: One line naming every link and joint at fault, and why.
     """
     facts = _urdf_facts(urdf_path)
-    moved = _moved_links(model)
+    moved = moved_links(model)
     problems = [f"link {link}: {why}" for link, why in facts.unreadable.items() if link in moved]
+    triangle = False
     for link, (mass, inertia) in facts.inertials.items():
-        why = inertia_defect(mass, inertia) if link in moved else None
+        why = inertia_defect(mass, (balanced or {}).get(link, inertia)) if link in moved else None
         if why:
             problems.append(f"link {link}: {why}")
+            triangle = triangle or "triangle inequality" in why
     controlled = {model.names[i] for i in range(1, model.njoints)}
     mimics = [(j, p) for j, p in facts.mimic.items() if j in controlled]
     if mimics:
@@ -227,6 +254,8 @@ def _check_links_and_mimic(model: pin.Model, name: str, urdf_path: Path | None) 
             "joints; lock them (--lock NAME, with the joint they mimic if it must not move alone) or "
             "control a chain without them (--tip LINK)"
         )
+    if triangle:
+        problems.append(BALANCE_HINT)
     if problems:
         raise UnsupportedModelError(f"Robot {name} cannot be simulated: {'; '.join(problems)}")
 
@@ -261,7 +290,13 @@ def check_urdf(path: Path) -> None:
         raise URDFError(str(path), f"invalid URDF: {errors}")
 
 
-def check_simulable(model: pin.Model, name: str, q_home: np.ndarray, urdf_path: Path | None) -> None:
+def check_simulable(
+    model: pin.Model,
+    name: str,
+    q_home: np.ndarray,
+    urdf_path: Path | None,
+    balanced: Mapping[str, np.ndarray] | None = None,
+) -> None:
     """Refuse a (reduced) model the dynamics cannot run: its joints, link inertias, mimics, M(q).
 
     Args:
@@ -269,11 +304,12 @@ def check_simulable(model: pin.Model, name: str, q_home: np.ndarray, urdf_path: 
         name: The robot's name, for the messages.
         q_home: A configuration of ``model`` (nq,) at which M(q) is checked.
         urdf_path: The URDF the model was built from (its inertials and mimic tags), or None.
+        balanced: Links whose rotational inertia was balanced (:mod:`.balance`) -> that inertia.
 
     Raises:
         UnsupportedModelError: Floating base, unsupported joint, no joint, non-physical inertials
             on moving links, mimic joints among the controlled ones, or a singular M(q).
     """
     check_model(model, name)
-    _check_links_and_mimic(model, name, urdf_path)
+    _check_links_and_mimic(model, name, urdf_path, balanced)
     _check_inertia(model, name, q_home, urdf_path)
