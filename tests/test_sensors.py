@@ -278,3 +278,21 @@ def test_kinova_runs_with_the_encoder(tmp_path):
     # filtered differences move the error by far less than a milliradian over 0.5 s
     assert np.all(np.isfinite(with_encoder.e))
     assert np.abs(with_encoder.e).max() < np.abs(exact.e).max() + 1e-3
+
+
+def test_kinova_encoder_members_batch_as_they_run_alone():
+    from smnn_pin.batch import simulate_batch
+
+    spec = {"counts_per_rev": 2**14, "velocity": "fd", "cutoff_hz": 200.0}
+    base = Scenario(robot="kinova", controller="ct", horizon=0.2, payload_time=None, disturbance_time=None)
+    members = [
+        base.with_(sensor=spec),
+        base,  # an exact member beside them
+        base.with_(sensor={**spec, "velocity_noise": 0.01}, seed=2),
+    ]
+    batch = simulate_batch(members, record="full", threads=1)
+    for sc, member in zip(members, batch):
+        single = run(sc)
+        for name in ("tau", "q", "v", "e"):  # one process, one engine: bit for bit
+            assert np.array_equal(getattr(single, name), getattr(member.result, name)), name
+    assert not np.array_equal(batch[0].result.tau, batch[1].result.tau)
