@@ -11,7 +11,10 @@ starts it as a process of that venv:
 * :class:`FrankaSim` runs ``run-franka-sim-server`` (no gripper, headless, the options
   given, e.g. ``--enforce-comm-constraints --enforce-motion-limits``) in a process group of
   its own, waits until its command port accepts, and ends it by its pid (SIGINT, then
-  SIGKILL after a grace period): nothing is left behind.
+  SIGKILL after a grace period): nothing is left behind. By default (``lockstep``) the server
+  runs through :mod:`smnn_pin.interfaces.franka_sim_lockstep`: its physics advances one 1 ms
+  step per state it sends, as a real FCI's does, instead of on a wall clock of its own, which a
+  busy machine puts out of step with the states the client counts its time by.
 
 libfranka's command port is fixed, so one server per machine at a time: tests that use it run
 in one worker (one test module under ``pytest --dist loadscope``).
@@ -69,6 +72,8 @@ class FrankaSim:
         log: File the server's output goes to.
         venv: The franka-sim venv.
         startup: Seconds to wait for its port.
+        lockstep: Physics one step per state sent (:mod:`~smnn_pin.interfaces.franka_sim_lockstep`);
+            False: franka-sim as it ships (physics on the wall clock).
     """
 
     def __init__(
@@ -79,10 +84,16 @@ class FrankaSim:
         log: Path,
         venv: Path = SIM_VENV,
         startup: float = 30.0,
+        lockstep: bool = True,
     ):
         self.mjcf, self.options, self.log = Path(mjcf), tuple(options), Path(log)
         self.server = Path(venv) / "bin" / "run-franka-sim-server"
-        sim_python(venv)
+        python = sim_python(venv)
+        self.command = (
+            [str(python), str(Path(__file__).with_name("franka_sim_lockstep.py"))]
+            if lockstep
+            else [str(self.server)]
+        )
         self.startup = startup
         self.process: subprocess.Popen[bytes] | None = None
 
@@ -100,7 +111,7 @@ class FrankaSim:
         env = {**os.environ, "FR3_MJCF": str(self.mjcf)}
         with open(self.log, "wb") as log:
             self.process = subprocess.Popen(
-                [str(self.server), "--no-gripper", *self.options],
+                [*self.command, "--no-gripper", *self.options],
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 env=env,
