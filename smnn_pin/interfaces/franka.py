@@ -18,13 +18,17 @@ What the FCI imposes, from libfranka's documentation and headers, as
 
 ``Robot(host)`` has no connect timeout of its own (libfranka's TCP timeout is long), so
 :meth:`FrankaInterface.connect` first opens and closes a TCP connection to the command
-port (1337) with one: a host where nothing listens fails within it.
+port (1337) with one: a host where nothing listens fails within it. A listener whose
+backlog still holds that probe (franka-sim listens with a backlog of one) can drop
+libfranka's connection right after it, which libfranka reports as a timeout: ``connect``
+tries again until its timeout is up.
 """
 
 from __future__ import annotations
 
 import math
 import socket
+import time
 from typing import Any
 
 import numpy as np
@@ -95,7 +99,8 @@ class FrankaInterface:
         self.cycles = 0  # states read in the motion
         self.lost = 0  # cycles without our command (gaps in the arm's clock)
         self.worst_gap = 0  # most cycles lost in a row
-        self._rates: list[float] = []
+        self._rate_sum, self._rate_min = 0.0, math.inf  # control_command_success_rate over the motion
+        self._wall = (0.0, 0.0)  # wall clock [s] at the first and the last state of the motion
         self._errors = ""
 
     # ---------------------------------------------------------------- connect
@@ -112,10 +117,15 @@ class FrankaInterface:
                 f"(connect timeout {self.connect_timeout:g} s)"
             ) from None
         config = pf.RealtimeConfig.kEnforce if self.realtime == "enforce" else pf.RealtimeConfig.kIgnore
-        try:
-            self._robot = pf.Robot(self.host, config)
-        except Exception as err:  # pylibfranka's NetworkException, IncompatibleVersion, ...
-            raise InterfaceError(f"libfranka could not connect to {where}: {err}") from None
+        deadline = time.monotonic() + self.connect_timeout
+        while True:
+            try:
+                self._robot = pf.Robot(self.host, config)
+                return
+            except Exception as err:  # pylibfranka's NetworkException, IncompatibleVersion, ...
+                # a timeout while the listener's one-slot backlog still held the probe: try again
+                if "timeout" not in str(err).lower() or time.monotonic() > deadline:
+                    raise InterfaceError(f"libfranka could not connect to {where}: {err}") from None
 
     # ------------------------------------------------------------------- read
     def read(self) -> tuple[float, np.ndarray, np.ndarray]:
@@ -144,7 +154,11 @@ class FrankaInterface:
                 self.lost += gap
                 self.worst_gap = max(self.worst_gap, gap)
             self.cycles += 1
-            self._rates.append(float(state.control_command_success_rate))
+            rate = float(state.control_command_success_rate)
+            self._rate_sum += rate
+            self._rate_min = min(self._rate_min, rate)
+            wall = time.perf_counter()
+            self._wall = (wall if self.cycles == 1 else self._wall[0], wall)
         self._t_last = now
         self.applied = np.array(state.tau_J_d, dtype=float)
         return now - self._t0, np.array(state.q, dtype=float), np.array(state.dq, dtype=float)
@@ -160,7 +174,8 @@ class FrankaInterface:
             raise InterfaceError(f"The arm refused torque control: {err}") from None
         self._t0 = None
         self.cycles = self.lost = self.worst_gap = 0
-        self._rates = []
+        self._rate_sum, self._rate_min = 0.0, math.inf
+        self._wall = (0.0, 0.0)
 
     def send(self, tau: np.ndarray, *, finish: bool = False) -> None:
         """Send this cycle's torque (7,) [N m] (the FCI adds gravity); ``finish`` ends the motion."""
@@ -194,8 +209,14 @@ class FrankaInterface:
         self._robot = None  # pylibfranka closes the connection with the object
 
     def record(self) -> dict[str, Any]:
-        """Facts, cycles read and lost, the FCI's control_command_success_rate (mean, min)."""
-        rates = np.array(self._rates) if self._rates else np.zeros(0)
+        """Facts, cycles read and lost, the FCI's control_command_success_rate (mean, min), its pace.
+
+        ``cycles_per_wall_s``: the arm's cycles (its clock, lost ones included) per second of this
+        machine's clock over the motion; a real FCI's is 1000, a simulated one's less when the
+        machine cannot keep its pace.
+        """
+        wall = self._wall[1] - self._wall[0]
+        span = self._t_last - (self._t0 or 0.0)
         return {
             **FACTS.to_dict(),
             "host": self.host,
@@ -203,7 +224,8 @@ class FrankaInterface:
             "cycles": self.cycles,
             "cycles_lost": self.lost,
             "most_lost_in_a_row": self.worst_gap,
-            "control_command_success_rate": float(rates.mean()) if rates.size else None,
-            "control_command_success_rate_min": float(rates.min()) if rates.size else None,
+            "control_command_success_rate": self._rate_sum / self.cycles if self.cycles else None,
+            "control_command_success_rate_min": self._rate_min if self.cycles else None,
+            "cycles_per_wall_s": span / FACTS.period / wall if self.cycles > 1 and wall > 0 else None,
             "errors": self._errors,
         }
