@@ -80,6 +80,12 @@ class ControlLoop:
             :meth:`close` writes its ``trajectory.npz`` and ``metrics.json``, and
             :meth:`run` returns those metrics. None: keep the run in memory for
             :meth:`result`.
+        window: Samples per window when recording to ``out`` (the reference is read, and the
+            records are written, a window at a time, at the first sample of the next): a loop
+            that must answer within each period (``drive``) takes smaller ones.
+        write_behind: When recording to ``out``, each window's records are written from a thread
+            of their own (:class:`~smnn_pin.loop.recorder.Recorder`), so the sample that ends a
+            window only copies them.
 
     Attributes:
         scenario: The scenario.
@@ -108,7 +114,12 @@ class ControlLoop:
         sensor: Sensor | None = None,
         divergence_limit: float = 1e3,
         out: Path | str | None = None,
+        window: int = SEGMENT_ROWS,
+        write_behind: bool = False,
     ):
+        if int(window) < 1:
+            raise ConfigurationError(f"window must be at least 1 sample, got {window}")
+        self._window, self._write_behind = int(window), bool(write_behind)
         built = build(scenario)
         self.scenario = scenario
         self._built: Built = built
@@ -143,8 +154,9 @@ class ControlLoop:
         self._side: ControlLoopBatch
         if self._ref is None:
             self._side = WindowedSide(
-                self.controller, sensor, lambda: reference.segments(self.horizon, self.ts, self.substep),
-                self.n, min(SEGMENT_ROWS, self.n + 1), self.robot.nv, self._spill, nq=self.robot.nq,
+                self.controller, sensor,
+                lambda: reference.segments(self.horizon, self.ts, self.substep, self._window),
+                self.n, min(self._window, self.n + 1), self.robot.nv, self._spill, nq=self.robot.nq,
                 euclidean=self.robot.is_euclidean, torque_limit=plant.torque_limit,
                 schedule=plant.scheduled_events(), divergence_limit=self.divergence_limit,
             )  # fmt: skip
@@ -198,8 +210,8 @@ class ControlLoop:
             self.recording = RunRecording(
                 self.out, self.config, self.robot.nq, self.robot.nv,
                 {name: arr.shape[2:] for name, arr in self._side.logs.items()},
-                rows=min(SEGMENT_ROWS, self.n + 1), every=self.scenario.record_every, extra=extra,
-                extra_shapes=shapes,
+                rows=min(self._window, self.n + 1), every=self.scenario.record_every, extra=extra,
+                extra_shapes=shapes, write_behind=self._write_behind,
             )  # fmt: skip
 
     @property

@@ -46,6 +46,8 @@ class RunRecording:
         every: Keep one sample in ``every`` in ``trajectory.npz``; the metrics use all.
         extra: Logs computed from each window's t and q (e.g. the end effector's path), with
             ``extra_shapes`` (name -> shape of one sample).
+        write_behind: The recorder writes each chunk from a thread of its own (see
+            :class:`~smnn_pin.loop.recorder.Recorder`).
     """
 
     def __init__(
@@ -60,6 +62,7 @@ class RunRecording:
         every: int = 1,
         extra: ExtraLogs | None = None,
         extra_shapes: Mapping[str, tuple[int, ...]] | None = None,
+        write_behind: bool = False,
     ):
         self.out = Path(out)
         self.config = config
@@ -70,7 +73,9 @@ class RunRecording:
         for name, shape in {**log_shapes, **(extra_shapes or {})}.items():
             shapes[f"log_{name}"] = tuple(shape)
         self.metrics = StreamMetrics(config, nv)
-        self.recorder = Recorder(self.out, shapes, chunk=rows, every=self.every, sinks=[self.metrics])
+        self.recorder = Recorder(
+            self.out, shapes, chunk=rows, every=self.every, sinks=[self.metrics], write_behind=write_behind
+        )
         self.written: dict[str, Any] | None = None
         # what a reader of the parts needs if the process dies before close() (a SIGKILL)
         stopped = "the run stopped before its record was closed (killed?)"

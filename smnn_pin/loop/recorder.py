@@ -17,6 +17,7 @@ would grow that; written pages only sit in the kernel's page cache.
 
 from __future__ import annotations
 
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import IO, Any, Callable, Iterator, Mapping, Sequence
 
@@ -97,6 +98,10 @@ class Recorder:
             sinks still see every row.
         sinks: Called with each chunk before it is written (see :data:`Sink`).
         dtypes: Name -> dtype for arrays that are not float64.
+        write_behind: Hand each full chunk (a copy) to a thread of its own, which runs the sinks
+            and writes it, so :meth:`advance` only copies (for a loop with a deadline per sample);
+            one chunk at a time: a flush waits for the one before. :meth:`close` waits for it,
+            and an error of the thread is raised by the next flush or by close.
 
     Attributes:
         buffers: Name -> (chunk, ...) array, the rows not yet written.
@@ -118,6 +123,7 @@ class Recorder:
         every: int = 1,
         sinks: Sequence[Sink] = (),
         dtypes: Mapping[str, Any] | None = None,
+        write_behind: bool = False,
     ):
         for what, val in (("chunk", chunk), ("every", every)):
             if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < 1:
@@ -138,6 +144,8 @@ class Recorder:
         self.filled = 0
         self.rows = 0
         self.kept = 0
+        self._writer = ThreadPoolExecutor(1, thread_name_prefix="recorder") if write_behind else None
+        self._pending: Future[None] | None = None
         self.closed = False
 
     @staticmethod
@@ -185,22 +193,42 @@ class Recorder:
         if m == 0 or self.closed:
             return
         view = {name: buf[:m] for name, buf in self.buffers.items()}
-        for sink in self.sinks:
-            sink(view, self.rows)
-        first = (-self.rows) % self.every  # the first row of this chunk that is kept
-        for name, part in self._files.items():
-            part.append(view[name][first :: self.every])
-            part.commit()
-        self.kept = next(iter(self._files.values())).rows
+        if self._writer is None:
+            self._write(view, self.rows)
+        else:
+            view = {name: arr.copy() for name, arr in view.items()}
+            self._wait()
+            self._pending = self._writer.submit(self._write, view, self.rows)
         self.rows += m
         for name, buf in self.buffers.items():
             buf[:m] = self._blank((), buf.dtype)
         self.filled = 0
 
+    def _write(self, view: Mapping[str, np.ndarray], row0: int) -> None:
+        """The sinks on a chunk from row ``row0`` on, then its kept rows to the files."""
+        for sink in self.sinks:
+            sink(view, row0)
+        first = (-row0) % self.every  # the first row of this chunk that is kept
+        for name, part in self._files.items():
+            part.append(view[name][first :: self.every])
+            part.commit()
+        self.kept = next(iter(self._files.values())).rows
+
+    def _wait(self) -> None:
+        """Wait for the chunk being written behind (its error, raised here)."""
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            pending.result()
+
     def close(self) -> int:
         """Flush and close the files (again: nothing); the rows written."""
         if not self.closed:
             self.flush()
+            try:
+                self._wait()
+            finally:
+                if self._writer is not None:
+                    self._writer.shutdown()
             for part in self._files.values():
                 part.close()
             self.closed = True
