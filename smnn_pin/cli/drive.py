@@ -13,6 +13,7 @@ from ..results import check_writable
 from ..studies.interrupts import shielded
 from .args import add_scenario_arguments, scenario_from_args
 from .run import draw_figures, format_summary
+from .view import load_for_scene
 
 #: The arms ``drive`` knows, each an interface of :mod:`smnn_pin.interfaces`.
 ARMS = ("franka",)
@@ -86,14 +87,15 @@ def cmd_drive(args: argparse.Namespace) -> int:
         "n/a" if rec["control_command_success_rate"] is None else f"{rec['control_command_success_rate']:.4f}"
     )
     p99 = "n/a" if compute["p99"] is None else f"{compute['p99']:.0f}"
+    pace = "n/a" if rec.get("cycles_per_wall_s") is None else f"{rec['cycles_per_wall_s']:.0f}"
     print(
         f"  {rec['name']} at {rec['host']}: {rec['cycles']} cycles, {rec['cycles_lost']} lost "
-        f"(at most {rec['most_lost_in_a_row']} in a row), control_command_success_rate {rate}; "
-        f"our compute per cycle p99 {p99} us"
+        f"(at most {rec['most_lost_in_a_row']} in a row), control_command_success_rate {rate}, "
+        f"{pace} cycles per wall second; our compute per cycle p99 {p99} us"
     )
     print(f"wrote {out / 'metrics.json'}, {out / 'trajectory.npz'} and {out / 'reference.npz'}")
-    assert outcome.result is not None
-    draw_figures(args, outcome.result, out)
+    if not args.no_plots:  # after the arm holds, from the record (as rerun draws them)
+        draw_figures(args, load_for_scene(out, 0.0), out)
     if outcome.signal is not None:
         print(f"smnn-pin: {outcome.stop}: motion finished, record saved", file=sys.stderr)
         return 128 + int(outcome.signal)

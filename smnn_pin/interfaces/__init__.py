@@ -7,7 +7,8 @@
   ``pylibfranka`` (extra ``[franka]``, imported when it connects).
 * :func:`drive` (:mod:`smnn_pin.interfaces.drive`): a scenario on an arm, from where it
   stands (``smnn-pin drive``), with :class:`TorqueCommand` (what is sent), :class:`Guard`
-  and :func:`check_start` (the stop rules) and :func:`plan_motion` (the motion).
+  and :func:`check_start` (the stop rules), :func:`plan_motion` (the motion) and
+  :class:`ComputeTimes` (our compute time per cycle).
 * :class:`FrankaSim`, :func:`fr3_mjcf` (:mod:`smnn_pin.interfaces.franka_sim`): franka-sim,
   the simulated FCI, on loopback.
 """
@@ -16,7 +17,7 @@ from __future__ import annotations
 
 from .base import ArmInterface, InterfaceError, InterfaceFacts
 from .command import TorqueCommand
-from .drive import DriveOutcome, drive
+from .drive import ComputeTimes, DriveOutcome, drive
 from .franka import FrankaInterface
 from .franka_sim import FrankaSim, fr3_mjcf
 from .guard import Guard, check_start
@@ -24,6 +25,7 @@ from .reference import Plan, approach_move, plan_motion
 
 __all__ = [
     "ArmInterface",
+    "ComputeTimes",
     "DriveOutcome",
     "FrankaInterface",
     "FrankaSim",

@@ -14,35 +14,49 @@
    the motion is finished
    on the next cycle (``motion_finished``) with the torque the arm applied last, and the arm
    holds;
-4. the result (the samples taken) is the one ``smnn-pin run`` writes, plus the config entries
-   ``interface`` (the interface's record: cycles lost, ``control_command_success_rate``)
-   and ``drive`` (why it stopped, the start posture, the approach, our compute time per cycle).
+4. the record is the one ``smnn-pin run`` writes, streamed to ``OUT`` as the motion runs (the
+   loop's recorder: memory bounded by a window of samples, not by the session's length), plus
+   the config entries ``interface`` (the interface's record: cycles lost,
+   ``control_command_success_rate``, its pace) and ``drive`` (why it stopped, the start
+   posture, the approach, our compute time per cycle). It is closed after the arm holds: after
+   a signal, over the part that ran (``"interrupted"``, as ``run``'s).
 
 The compute time per cycle is ours alone: from the return of the state read to the command
-handed to the interface (the guard, the controller, the command).
+handed to the interface (the guard, the controller, the command), kept as a histogram of
+microseconds (:class:`ComputeTimes`: fixed memory, nothing allocated per cycle). The motion runs
+with the setup's objects frozen out of the garbage collector (``gc.freeze``), so no collection
+of them lands in a cycle.
 """
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
 import signal
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
 from ..assembly import build
 from ..control_loop import ControlLoop
 from ..exceptions import ConfigurationError, SimulationDiverged
-from ..loop import SimulationResult
-from ..results import save_result
 from ..scenario import Scenario
 from .base import ArmInterface, InterfaceError, InterfaceFacts
 from .command import RATE_MARGIN, TorqueCommand
 from .guard import Guard, check_start
 from .reference import Plan, plan_motion, write_plan
+
+#: Samples per window of the streamed record: its reference is read, and its records written, at the
+#: first sample of each window, inside that cycle; a small window keeps that cycle's work short.
+WINDOW = 250
+#: The interpreter's thread switch interval during a motion [s] (Python's default: 5 ms): the longest
+#: the recorder's writer thread (``write_behind``) can keep the cycle waiting for the GIL.
+SWITCH_INTERVAL = 1e-4
 
 
 @dataclass
@@ -50,7 +64,8 @@ class DriveOutcome:
     """How a drive ended.
 
     Attributes:
-        result: The run (the samples taken), or None for a dry run.
+        out: The folder the record was written to (``load_trajectory(out)`` reads it), or None
+            for a dry run.
         stop: Why the motion stopped before its end (one line), or None.
         signal: The signal that stopped it (SIGINT, SIGTERM), or None.
         plan: The motion planned from the arm's posture.
@@ -58,7 +73,7 @@ class DriveOutcome:
         metrics: The run's metrics (as ``metrics.json``), or None for a dry run.
     """
 
-    result: SimulationResult | None
+    out: Path | None
     stop: str | None
     signal: int | None
     plan: Plan
@@ -125,11 +140,17 @@ def drive(
     run_scenario = loop_scenario(scenario, facts).with_(
         reference=motion, horizon=plan.horizon, amplitude=None
     )
-    loop = ControlLoop(run_scenario)
+    loop = ControlLoop(run_scenario, out=out, window=WINDOW, write_behind=True)
     command = TorqueCommand(loop.robot.copy(), facts)
     guard = Guard(loop.robot, facts.period, **(guard_options or {}))
     seen = [] if signals is None else signals
-    stop, compute = _run(arm, loop, command, guard, seen)
+    compute = ComputeTimes()
+    try:
+        stop = _run(arm, loop, command, guard, seen, compute)
+    except BaseException:
+        arm.stop()
+        loop.close()  # keep what ran
+        raise
     arm.stop()
     record = arm.record()
     loop.config["interface"] = record
@@ -144,11 +165,10 @@ def drive(
             "velocity_fraction": guard.velocity_fraction,
             "max_lost": guard.max_lost,
         },
-        "compute_us": _stats(compute),
+        "compute_us": compute.stats(),
     }
-    result = loop.result()
-    metrics = save_result(result, out)
-    return DriveOutcome(result, stop, seen[0] if seen else None, plan, record, metrics)
+    metrics = loop.close(seen[0] if seen else None)
+    return DriveOutcome(out, stop, seen[0] if seen else None, plan, record, metrics)
 
 
 def loop_scenario(scenario: Scenario, facts: InterfaceFacts) -> Scenario:
@@ -172,46 +192,90 @@ def _margin(options: dict[str, Any] | None) -> dict[str, Any]:
     return {} if margin is None else {"margin": margin}
 
 
-def _stats(seconds: list[float]) -> dict[str, Any]:
-    """Per-cycle compute time [us]: p50, p99, max and the count."""
-    if not seconds:
-        return {"cycles": 0, "p50": None, "p99": None, "max": None}
-    us = np.array(seconds) * 1e6
-    p50, p99 = np.percentile(us, [50, 99])
-    return {"cycles": int(us.size), "p50": float(p50), "p99": float(p99), "max": float(us.max())}
+class ComputeTimes:
+    """Our compute time per cycle as a histogram of whole microseconds (fixed memory).
+
+    Args:
+        top: The largest time binned [us]; longer ones count in the last bin (their maximum is kept).
+    """
+
+    def __init__(self, top: int = 100_000):
+        self.counts = np.zeros(top + 1, dtype=np.int64)
+        self.top = top
+        self.longest = 0.0
+
+    def add(self, seconds: float) -> None:
+        """Count one cycle's compute time [s]."""
+        us = seconds * 1e6
+        self.counts[min(int(us), self.top)] += 1
+        if us > self.longest:
+            self.longest = us
+
+    def stats(self) -> dict[str, Any]:
+        """p50, p99 (to the microsecond), max [us] and the count of cycles."""
+        cycles = int(self.counts.sum())
+        if not cycles:
+            return {"cycles": 0, "p50": None, "p99": None, "max": None}
+        cumulative = np.cumsum(self.counts)
+        p50, p99 = (float(np.searchsorted(cumulative, q * cycles)) for q in (0.5, 0.99))
+        return {"cycles": cycles, "p50": p50, "p99": p99, "max": self.longest}
+
+
+@contextlib.contextmanager
+def quiet_interpreter() -> Iterator[None]:
+    """While active: the objects made so far frozen out of the collector, a short switch interval.
+
+    ``gc.freeze`` after a collection: what the setup made is never traversed again, so no long
+    collection lands in a cycle. The switch interval (:data:`SWITCH_INTERVAL`) bounds how long the
+    recorder's writer thread can keep the cycle waiting for the GIL.
+    """
+    gc.collect()
+    gc.freeze()
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(SWITCH_INTERVAL)
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(switch)
+        gc.unfreeze()
 
 
 def _run(
-    arm: ArmInterface, loop: ControlLoop, command: TorqueCommand, guard: Guard, seen: list[int]
-) -> tuple[str | None, list[float]]:
-    """The cycles of one motion; (why it stopped early or None, our compute time per cycle [s])."""
-    compute: list[float] = []
+    arm: ArmInterface,
+    loop: ControlLoop,
+    command: TorqueCommand,
+    guard: Guard,
+    seen: list[int],
+    compute: ComputeTimes,
+) -> str | None:
+    """The cycles of one motion (compute times into ``compute``); why it stopped early, or None."""
     names: dict[int, str] = {int(signal.SIGINT): "SIGINT (Ctrl-C)", int(signal.SIGTERM): "SIGTERM"}
-    arm.start()
-    t = 0.0
-    try:
-        while True:
-            t, q, v = arm.read()
-            began = time.perf_counter()
-            stop = guard.state(t, q, v)
-            if stop is None and seen:
-                stop = f"{names.get(seen[0], f'signal {seen[0]}')} at t = {t:.3f} s"
-            if stop is not None:
-                arm.send(arm.applied, finish=True)
-                return stop, compute
-            try:
-                tau = loop.step(min(t, loop.horizon), q, v)
-            except SimulationDiverged as err:
-                arm.send(arm.applied, finish=True)
-                return f"the controller stopped at t = {t:.3f} s: {err}", compute
-            sent = command(tau, q, arm.applied)
-            stop = guard.torque(t, tau, "controller torque") or guard.torque(t, sent, "command")
-            if stop is not None:
-                arm.send(arm.applied, finish=True)
-                return stop, compute
-            arm.send(sent, finish=loop.done)
-            compute.append(time.perf_counter() - began)
-            if loop.done:
-                return None, compute
-    except InterfaceError as err:
-        return f"at t = {t:.3f} s: {err}", compute
+    with quiet_interpreter():
+        arm.start()
+        t = 0.0
+        try:
+            while True:
+                t, q, v = arm.read()
+                began = time.perf_counter()
+                stop = guard.state(t, q, v)
+                if stop is None and seen:
+                    stop = f"{names.get(seen[0], f'signal {seen[0]}')} at t = {t:.3f} s"
+                if stop is not None:
+                    arm.send(arm.applied, finish=True)
+                    return stop
+                try:
+                    tau = loop.step(min(t, loop.horizon), q, v)
+                except SimulationDiverged as err:
+                    arm.send(arm.applied, finish=True)
+                    return f"the controller stopped at t = {t:.3f} s: {err}"
+                sent = command(tau, q, arm.applied)
+                stop = guard.torque(t, tau, "controller torque") or guard.torque(t, sent, "command")
+                if stop is not None:
+                    arm.send(arm.applied, finish=True)
+                    return stop
+                arm.send(sent, finish=loop.done)
+                compute.add(time.perf_counter() - began)
+                if loop.done:
+                    return None
+        except InterfaceError as err:
+            return f"at t = {t:.3f} s: {err}"
