@@ -6,7 +6,10 @@ tests of this module must not run in two workers at once: they live in this one 
 which ``pytest -n 2 --dist loadscope`` sends to one worker, one test after the other.
 
 The franka-sim venv (``make franka-sim``, from ``requirements-franka-sim.lock``) is
-part of the test setup; without it these tests fail, they do not skip.
+part of the test setup; without it these tests fail, they do not skip. The server runs with its
+physics in step with its states (:mod:`smnn_pin.interfaces.franka_sim_lockstep`), one 1 ms step per
+state as on a real FCI; on a busy machine it then runs slower than the wall clock (recorded as
+``cycles_per_wall_s``), and the tests judge the drive on the sim's own clock.
 """
 
 from __future__ import annotations
@@ -64,10 +67,19 @@ def sim_log(server: FrankaSim) -> str:
     return server.log.read_text(errors="replace")
 
 
-# smnn:practical joins this list once franka-sim keeps its loop at 1 kHz: the drive gives its rule the
-# FCI's delay and rate limit (tests/test_interfaces.py), but on a loaded 2-core machine franka-sim runs
-# 2 to 2.65 ms of physics per cycle with the command late, and the velocity guard stops it within 0.4 s.
-@pytest.mark.parametrize("controller", ["ct"])
+#: The tracking error each controller must stay within on franka-sim, (max |e|, rms per phase) [rad].
+#: The sinusoid's amplitude around franka-sim's start posture is 0.456 rad. On the nominal model,
+#: in-process, both track to about 1e-4 rad rms (tests/test_interfaces.py). franka-sim's arm (its MJCF
+#: compiled from the same URDF) adds the URDF's 0.2 N m of joint friction, which the nominal model has
+#: not: the practical SMNN adapts to it (measured 1.0-1.8e-4 rms, 6.7e-4 max; bound 1 % of the
+#: amplitude and 10x its rms), computed torque has no integral action and the wrist, driven with about
+#: 1 N m, lags (measured 6.1e-3 rms, 7.5e-3 max; bounds 2.7x and 1.6x that). A controller that loses
+#: the motion fails here or by the guard's stop (the practical SMNN sampled at a clock that was not
+#: its plant's passed 0.05 rad within 0.25 s before the velocity guard stopped it).
+BOUNDS = {"smnn:practical": (0.01, 2e-3), "ct": (0.02, 0.01)}
+
+
+@pytest.mark.parametrize("controller", ["ct", "smnn:practical"])
 def test_tracks_the_sinusoid_with_both_enforcements(sim: FrankaSim, tmp_path: Path, controller: str) -> None:
     out = tmp_path / "out"
     run = smnn_pin(*DRIVE, "--controller", controller, "--horizon", "5", "--out", str(out))
@@ -77,19 +89,25 @@ def test_tracks_the_sinusoid_with_both_enforcements(sim: FrankaSim, tmp_path: Pa
     assert drive["stop"] is None and drive["signal"] is None
     assert interface["errors"] == ""  # no abort by the (simulated) FCI
     assert "aborted" not in sim_log(sim).lower()
-    assert not metrics["diverged"]
+    assert not metrics["diverged"] and "interrupted" not in metrics
     # all 5 s ran (a late cycle's skipped samples are absent; the last one is taken)
     result = load_trajectory(out)
     assert result.t[-1] == pytest.approx(5.0)
     assert interface["cycles"] >= 0.9 * 5001
+    max_error, rms_error = BOUNDS[controller]
     for phase in metrics["phases"]:
         assert np.all(np.isfinite(phase["rms_error"])) and np.all(np.isfinite(phase["max_abs_error"]))
-        # finite and bounded: inside the URDF's position range (the guard's rule)
-        assert max(phase["max_abs_error"]) < 0.5
+        assert max(phase["max_abs_error"]) < max_error, phase
+        assert max(phase["rms_error"]) < rms_error, phase
     assert interface["control_command_success_rate"] is not None
     assert 0.0 < interface["control_command_success_rate"] <= 1.0
+    # the sim's pace, recorded: its cycles per wall second (at most its 1 kHz, less on a busy machine)
+    assert 0.0 < interface["cycles_per_wall_s"] < 1100.0
     assert (out / "reference.npz").is_file()
-    assert all((out / name).is_file() for name in ("tracking.png", "torque.png"))  # as run draws them
+    figures = ["tracking.png", "torque.png"] + (["diagnostics.png"] if controller.startswith("smnn") else [])
+    for name in figures:  # drawn as run draws them, after the motion
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    assert not list(out.glob("trajectory.parts"))  # the streamed record was closed into trajectory.npz
 
 
 def test_ctrl_c_finishes_the_motion_and_saves(sim: FrankaSim, tmp_path: Path) -> None:
@@ -107,6 +125,7 @@ def test_ctrl_c_finishes_the_motion_and_saves(sim: FrankaSim, tmp_path: Path) ->
             "20",
             "--out",
             str(out),
+            "--no-plots",
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -131,8 +150,11 @@ def test_ctrl_c_finishes_the_motion_and_saves(sim: FrankaSim, tmp_path: Path) ->
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["config"]["drive"]["signal"] == signal.SIGINT
     assert "SIGINT" in metrics["config"]["drive"]["stop"]
+    assert metrics["interrupted"]["signal"] == "SIGINT"  # the streamed record, closed over what ran
     result = load_trajectory(out)
     assert 0.05 < result.t[-1] < 19.0  # what ran, not the whole motion
+    assert metrics["interrupted"]["t"] == pytest.approx(result.t[-1])
+    assert not any((out / name).exists() for name in ("tracking.png", "torque.png", "diagnostics.png"))
     log = sim_log(sim)
     assert "Motion finished" in log  # motion_finished on the next cycle, then the arm holds
     assert "aborted" not in log.lower()

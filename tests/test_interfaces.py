@@ -14,9 +14,11 @@ from typing import Any
 import numpy as np
 import pytest
 
+from smnn_pin import ControlLoop
 from smnn_pin.exceptions import ConfigurationError
 from smnn_pin.interfaces import (
     ArmInterface,
+    ComputeTimes,
     FrankaInterface,
     Guard,
     InterfaceFacts,
@@ -216,6 +218,8 @@ def test_a_signal_finishes_the_motion_on_the_next_cycle(fr3: Robot, tmp_path: Pa
     np.testing.assert_array_equal(tau, arm.sent[-2][0])  # holding the torque applied last
     result = load_trajectory(tmp_path)
     assert result.t[-1] == pytest.approx(0.099) and result.config["drive"]["signal"] == signal.SIGINT
+    # the streamed record, closed over what ran
+    assert outcome.metrics is not None and outcome.metrics["interrupted"] == {"signal": "SIGINT", "t": 0.099}
 
 
 def test_a_ts_other_than_the_arms_period_is_refused(fr3: Robot, tmp_path: Path) -> None:
@@ -245,3 +249,56 @@ def test_the_drive_tells_the_controller_the_fcis_delay_and_rate_and_slews_once(
     d_gravity = np.abs(np.diff(gravity, axis=0))
     assert np.all(gap[1:] <= d_gravity + gap[:-1] + 1e-9)  # (1e-9 N m: rounding of ~100 N m sums)
     assert np.mean(gap.max(axis=1) > 1e-9) < 0.01
+
+
+# ------------------------------------------------------------- the streamed record
+def test_the_drives_streamed_record_is_the_in_memory_one(fr3: Robot, tmp_path: Path) -> None:
+    # what drive runs: a motion file (its reference.npz), the FCI's delay and rate, windows of 250
+    # samples written from a thread of their own (write_behind)
+    plan = plan_motion(scenario(horizon=1.1), fr3, POSTURE)
+    np.savez(tmp_path / "motion.npz", t=plan.trajectory.t, q=plan.trajectory.q)
+    motion = JointTrajectory.from_npz(tmp_path / "motion.npz")
+    sc = scenario(controller="smnn:practical", reference=motion, delay=1, torque_rate_limit=990.0)
+    out = tmp_path / "out"
+
+    def by_hand(loop: ControlLoop) -> None:
+        plant = loop.make_plant()
+        plant.reset(loop.q0, loop.v0)
+        for k, t in enumerate(loop.times.tolist()):
+            tau = loop.step(t, *plant.state())
+            if k < loop.n:
+                plant.step(t, tau, 1e-3)
+
+    memory = ControlLoop(sc)
+    by_hand(memory)
+    reference = memory.result()
+    streamed = ControlLoop(sc, out=out, window=250, write_behind=True)
+    by_hand(streamed)
+    metrics = streamed.close()
+    assert metrics is not None and metrics["record"]["samples"] == 1001
+    back = load_trajectory(out)
+    for name in reference.arrays:
+        assert getattr(back, name).tobytes() == getattr(reference, name).tobytes(), name
+    for name in reference.logs:
+        assert back.logs[name].tobytes() == reference.logs[name].tobytes(), name
+    assert not (out / "trajectory.parts").exists()
+
+
+def test_a_window_of_no_samples_is_refused() -> None:
+    with pytest.raises(ConfigurationError, match="window must be at least 1 sample, got 0"):
+        ControlLoop(scenario(), out="unused", window=0)
+
+
+def test_the_compute_times_give_the_percentiles_to_the_microsecond() -> None:
+    rng = np.random.default_rng(1)
+    seconds = rng.lognormal(np.log(200e-6), 0.5, 20_000)
+    times = ComputeTimes()
+    for s in seconds:
+        times.add(float(s))
+    stats = times.stats()
+    us = seconds * 1e6
+    assert stats["cycles"] == us.size and stats["max"] == pytest.approx(us.max(), rel=1e-12)
+    # the histogram's bins are whole microseconds: its percentiles are within one of numpy's
+    for key, q in (("p50", 50), ("p99", 99)):
+        assert abs(stats[key] - np.percentile(us, q)) <= 1.0, key
+    assert ComputeTimes().stats() == {"cycles": 0, "p50": None, "p99": None, "max": None}
