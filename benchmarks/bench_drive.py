@@ -1,16 +1,18 @@
 """``smnn-pin drive franka`` on franka-sim with both enforcements, against issue 31's targets.
 
 Starts franka-sim (``--enforce-comm-constraints --enforce-motion-limits``, the FR3's MJCF
-compiled from robots/fr3.urdf) on 127.0.0.1, drives ``--horizon`` seconds (default 60) of
+compiled from robots/fr3.urdf, its physics in step with its states:
+:mod:`smnn_pin.interfaces.franka_sim_lockstep`) on 127.0.0.1, drives ``--horizon`` seconds (default 60) of
 ``--controller`` (default smnn:practical) on the paper's sinusoid around the posture the sim
-starts in, then runs the same scenario (the same reference.npz) with
-``smnn-pin run --plant mujoco`` on the same MJCF. Prints, next to the targets:
+starts in, then runs the same scenario (the same reference.npz, the FCI's delay and rate limit the drive
+recorded) with ``smnn-pin run --plant mujoco`` on the same MJCF. Prints, next to the targets:
 
 * no abort (the drive's stop rule did not fire, the sim did not abort the motion);
 * ``control_command_success_rate`` (the FCI's own figure, mean over the motion) >= 0.99;
 * the p99 of our compute per cycle (state read to command written) <= 300 us;
 * the tracking error (rms over joints and time) within 2x of the MuJoCo plant's;
-* and, as information, the sim's state rate (cycles per wall second: 1000 on a quiet machine).
+* and, as information, the sim's pace (cycles per wall second: 1000 when the machine keeps up),
+  the machine's load average and CPU.
 
 Asserts nothing; run it on a quiet machine (``make bench``)::
 
@@ -21,6 +23,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import platform
 import subprocess
 import sys
 import tempfile
@@ -62,6 +66,7 @@ def main() -> None:
         tmp = Path(tmp_name)
         mjcf = fr3_mjcf(tmp / "fr3.xml")
         drive_out, mujoco_out = tmp / "drive", tmp / "mujoco"
+        print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
         with FrankaSim(mjcf, log=tmp / "sim.log") as sim:
             run = smnn_pin(
                 "drive", "franka", "--host", "127.0.0.1", "--realtime", "ignore",
@@ -72,8 +77,12 @@ def main() -> None:
         print(run.stdout + run.stderr)
         metrics = json.loads((drive_out / "metrics.json").read_text())
         drive, interface = metrics["config"]["drive"], metrics["config"]["interface"]
+        recorded = metrics["config"]["scenario"]
+        timing = ["--delay", str(recorded["delay"])]
+        if recorded.get("torque_rate_limit") is not None:
+            timing += ["--torque-rate-limit", str(recorded["torque_rate_limit"])]
         sim_run = smnn_pin(
-            "run", "--robot", "fr3", "--controller", args.controller,
+            "run", "--robot", "fr3", "--controller", args.controller, *timing, "--no-plots",
             "--reference", str(drive_out / "reference.npz"),
             "--horizon", f"{drive['approach_s'] + args.horizon:g}", "--no-payload", "--no-disturbance",
             "--torque-limit", "urdf", "--plant", "mujoco", "--mjcf", str(mjcf), "--out", str(mujoco_out),
@@ -101,14 +110,12 @@ def main() -> None:
     print(row("rms error drive / run --plant mujoco", f"{ratio:.2f}", f"<= {TARGET_TRACKING_RATIO:g}",
               ratio <= TARGET_TRACKING_RATIO))  # fmt: skip
     print(row("rms error drive, mujoco [rad]", f"{rms(metrics):.2e}, {rms(mujoco):.2e}", "", None))
-    print(
-        row(
-            "sim's state rate [cycles/s]",
-            f"{interface['cycles'] / metrics['wall_time_s']:.0f}",
-            "(1000)",
-            None,
-        )
-    )
+    pace = interface.get("cycles_per_wall_s")
+    print(row("sim's pace [cycles per wall s]", f"{pace:.0f}" if pace else "n/a", "(1000)", None))
+    lost = f"{interface['cycles_lost']} ({interface['most_lost_in_a_row']})"
+    print(row("cycles lost (most in a row)", lost, "", None))
+    load = " ".join(f"{x:.2f}" for x in os.getloadavg())
+    print(f"  load average {load} on {os.cpu_count()} CPUs ({platform.processor() or platform.machine()})")
 
 
 if __name__ == "__main__":
