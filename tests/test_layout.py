@@ -26,6 +26,7 @@ LAZY_IMPORTS = {
     "dask": "optional: the [dask] extra",
     "distributed": "optional: the [dask] extra",
     "pylibfranka": "optional: the [franka] extra",
+    "franka_sim": "optional: franka-sim's own venv (make franka-sim) runs interfaces/franka_sim_lockstep.py",
     "playwright": "optional: the [test] extra drives the browser",
     "yourdfpy": "costs 0.7 s of import (trimesh); only URDF validation needs it",
     "matplotlib": "costs 0.3 s of import; only figures need it",
