@@ -92,6 +92,7 @@ class FrankaInterface:
         self.realtime = realtime
         self.connect_timeout = float(connect_timeout)
         self.applied = np.zeros(FACTS.nv)
+        self._pf: Any = None  # pylibfranka, once connected
         self._robot: Any = None
         self._control: Any = None
         self._t0: float | None = None
@@ -106,7 +107,7 @@ class FrankaInterface:
     # ---------------------------------------------------------------- connect
     def connect(self) -> None:
         """Connect to the FCI; :class:`InterfaceError` (one line) if it cannot."""
-        pf = import_pylibfranka()
+        pf = self._pf = import_pylibfranka()
         where = f"{self.host}:{COMMAND_PORT}"
         try:
             socket.create_connection((self.host, COMMAND_PORT), timeout=self.connect_timeout).close()
@@ -181,8 +182,7 @@ class FrankaInterface:
         """Send this cycle's torque (7,) [N m] (the FCI adds gravity); ``finish`` ends the motion."""
         if self._control is None:
             raise InterfaceError("No motion is running (call start() first)")
-        pf = import_pylibfranka()
-        command = pf.Torques([float(x) for x in tau])
+        command = self._pf.Torques(np.asarray(tau, dtype=float).tolist())
         command.motion_finished = bool(finish)
         try:
             self._control.writeOnce(command)

@@ -67,7 +67,10 @@ class Guard:
                 f"missed deadline at t = {t:.3f} s: {lost} cycles of {self.period * 1e3:g} ms "
                 f"passed without a command (more than {self.max_lost})"
             )
-        theta = self.robot.config_to_coords(q)
+        theta = q if self.robot.is_euclidean else self.robot.config_to_coords(q)
+        # the cycle's fast path: one pass over each bound (NaN fails every comparison)
+        if (theta >= self.lower).all() and (theta <= self.upper).all() and (np.abs(v) <= self.speed).all():
+            return None
         for j in np.flatnonzero(~np.isfinite(theta) | ~np.isfinite(v)):
             return f"non-finite state at t = {t:.3f} s: {names[j]} q = {theta[j]:g}, v = {v[j]:g}"
         for j in np.flatnonzero((theta < self.lower) | (theta > self.upper)):
@@ -85,6 +88,8 @@ class Guard:
 
     def torque(self, t: float, tau: np.ndarray, what: str) -> str | None:
         """One line if ``tau`` (``what``: the controller's torque, the command) is not finite."""
+        if np.isfinite(tau).all():
+            return None
         bad = np.flatnonzero(~np.isfinite(tau))
         if bad.size:
             j = int(bad[0])
