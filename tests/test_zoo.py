@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import runpy
 from pathlib import Path
 
 import numpy as np
@@ -230,64 +231,20 @@ def test_ur10_case2_needs_the_finer_plant_step():
 
 
 # ----------------------------------------------------------------- own URDF
-_STL = """solid tip
-facet normal 0 0 1
- outer loop
-  vertex 0 0 0
-  vertex 0.05 0 0
-  vertex 0 0.05 0
- endloop
-endfacet
-endsolid tip
-"""
-
-#: A 3-joint arm: yaw, pitch and a prismatic slide, with cylinder, box and mesh visuals.
-_ARM = """<?xml version="1.0"?>
-<robot name="my_arm">
-  <link name="base"/>
-  <link name="column">
-    <inertial><origin xyz="0 0 0.15"/><mass value="2"/>
-      <inertia ixx="0.02" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.01"/></inertial>
-    <visual><origin xyz="0 0 0.15"/><geometry><cylinder radius="0.04" length="0.3"/></geometry></visual>
-  </link>
-  <link name="boom">
-    <inertial><origin xyz="0.2 0 0"/><mass value="1"/>
-      <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
-    <visual><origin xyz="0.2 0 0"/><geometry><box size="0.4 0.05 0.05"/></geometry></visual>
-  </link>
-  <link name="slide">
-    <inertial><origin xyz="0.05 0 0"/><mass value="0.5"/>
-      <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.002" iyz="0" izz="0.002"/></inertial>
-    <visual><geometry><mesh filename="{mesh}"/></geometry></visual>
-  </link>
-  <link name="tool"/>
-  <joint name="yaw" type="revolute"><parent link="base"/><child link="column"/>
-    <axis xyz="0 0 1"/><limit lower="-2" upper="2" effort="40" velocity="3"/></joint>
-  <joint name="pitch" type="revolute"><parent link="column"/><child link="boom"/>
-    <origin xyz="0 0 0.3"/><axis xyz="0 1 0"/>
-    <limit lower="-1.5" upper="1.5" effort="40" velocity="3"/></joint>
-  <joint name="extend" type="prismatic"><parent link="boom"/><child link="slide"/>
-    <origin xyz="0.4 0 0"/><axis xyz="1 0 0"/>
-    <limit lower="-0.1" upper="0.3" effort="100" velocity="1"/></joint>
-  <joint name="tool_joint" type="fixed"><parent link="slide"/><child link="tool"/>
-    <origin xyz="0.1 0 0"/></joint>
-</robot>
-"""
+#: The tutorial's 3-joint arm (yaw, pitch and a prismatic slide, with cylinder, box and mesh
+#: visuals) and its mesh, from their one home: ``experiments/tutorial_own_urdf.py``.
+_TUTORIAL = runpy.run_path(str(Path(__file__).resolve().parents[1] / "experiments" / "tutorial_own_urdf.py"))
+_STL = _TUTORIAL["TIP_STL"]
 
 
 def _arm_urdf(mesh: str) -> str:
-    return _ARM.format(mesh=mesh)
+    return _TUTORIAL["ARM_URDF"].replace("../meshes/tip.stl", mesh)
 
 
 @pytest.fixture
 def own_arm(tmp_path: Path) -> Path:
     """``tmp_path/my_arm/urdf/my_arm.urdf`` with a mesh at ``my_arm/meshes/tip.stl`` (relative URI)."""
-    (tmp_path / "my_arm" / "meshes").mkdir(parents=True)
-    (tmp_path / "my_arm" / "urdf").mkdir()
-    (tmp_path / "my_arm" / "meshes" / "tip.stl").write_text(_STL)
-    path = tmp_path / "my_arm" / "urdf" / "my_arm.urdf"
-    path.write_text(_arm_urdf("../meshes/tip.stl"))
-    return path
+    return _TUTORIAL["write_arm"](tmp_path)
 
 
 def test_own_urdf_loads_simulates_and_animates(own_arm, tmp_path):
