@@ -14,7 +14,7 @@ A batch member is its single run, bit for bit: both are :class:`Lockstep`.
 from __future__ import annotations
 
 import time
-from typing import Any, Collection, Sequence
+from typing import Any, Callable, Collection, Sequence
 
 import numpy as np
 
@@ -114,37 +114,34 @@ class Lockstep:
         vdot = np.vdot
         sq = float(vdot(q, q) + vdot(v, v))
         actuators = actuation_of([p.interface for p in plants.plants], n_sub * h, q)
-        start = time.perf_counter()
-        tau: np.ndarray | None = None
-        with np.errstate(all="ignore"):
-            for k0, times in side.windows():
-                for j, t in enumerate(times):
-                    k = k0 + j
-                    if t >= next_event - 1e-12:
-                        plants.apply_events(t)
-                        next_event = plants.next_event_time()
-                    tau = sample(j, t, q, v, sq)
-                    if tau is None:
-                        break
-                    side.done = k
-                    if side.active is not act:  # some members diverged at this sample (a new array)
-                        keep = np.isin(act, side.active)
-                        act = side.active
-                        q, v = q[keep], v[keep]
-                        plants.keep(keep)
-                        step = plants.stepper(n_sub, h)
-                        if actuators is not None:
-                            actuators.keep(keep)
-                    if actuators is not None:  # the interface's delay and rate limit (.actuation)
-                        tau = actuators(tau)
-                    if k < n:
-                        q, v, sq = step(t, q, v, tau)
-                side.spill(j + 1)
+
+        def window(k0: int, times: list[float]) -> tuple[int, bool]:
+            nonlocal q, v, sq, act, next_event, step
+            j, tau = -1, None
+            for j, t in enumerate(times):
+                k = k0 + j
+                if t >= next_event - 1e-12:
+                    plants.apply_events(t)
+                    next_event = plants.next_event_time()
+                tau = sample(j, t, q, v, sq)
                 if tau is None:
-                    break
-        side.finish()
-        side.wall = time.perf_counter() - start
-        return side
+                    return j + 1, True
+                side.done = k
+                if side.active is not act:  # some members diverged at this sample (a new array)
+                    keep = np.isin(act, side.active)
+                    act = side.active
+                    q, v = q[keep], v[keep]
+                    plants.keep(keep)
+                    step = plants.stepper(n_sub, h)
+                    if actuators is not None:
+                        actuators.keep(keep)
+                if actuators is not None:  # the interface's delay and rate limit (.actuation)
+                    tau = actuators(tau)
+                if k < n:
+                    q, v, sq = step(t, q, v, tau)
+            return j + 1, False
+
+        return run_windows(side, window)
 
 
 def drive(
@@ -165,24 +162,41 @@ def drive(
     plant.reset(q0, v0)
     sample, n = side.sampler(), side.n
     actuators = actuation_of([getattr(plant, "interface", None)], ts, q0)
+
+    def window(k0: int, times: list[float]) -> tuple[int, bool]:
+        j = -1
+        for j, t in enumerate(times):
+            k = k0 + j
+            plant.apply_events(t)
+            q, v = plant.state()
+            tau = sample(j, t, q[None], v[None], float(q.dot(q) + v.dot(v)))
+            if tau is None:
+                return j + 1, True
+            side.done = k
+            if actuators is not None:  # the interface's delay and rate limit (.actuation)
+                tau = actuators(tau)
+            if k < n:
+                plant.step(t, tau[0], ts)
+        return j + 1, False
+
+    return run_windows(side, window)
+
+
+def run_windows(
+    side: ControlLoopBatch, window: Callable[[int, list[float]], tuple[int, bool]]
+) -> ControlLoopBatch:
+    """Run a driver's ``window(k0, times)`` on each of the side's windows, timed; the side.
+
+    ``window`` runs the samples k0 + j of a window and returns (the rows it took, whether the
+    loop stopped there: every member diverged); each window's rows are then spilled
+    (:meth:`ControlLoopBatch.spill`), and after the last the records are finished.
+    """
     start = time.perf_counter()
-    tau: np.ndarray | None = None
     with np.errstate(all="ignore"):
         for k0, times in side.windows():
-            for j, t in enumerate(times):
-                k = k0 + j
-                plant.apply_events(t)
-                q, v = plant.state()
-                tau = sample(j, t, q[None], v[None], float(q.dot(q) + v.dot(v)))
-                if tau is None:
-                    break
-                side.done = k
-                if actuators is not None:  # the interface's delay and rate limit (.actuation)
-                    tau = actuators(tau)
-                if k < n:
-                    plant.step(t, tau[0], ts)
-            side.spill(j + 1)
-            if tau is None:
+            rows, stopped = window(k0, times)
+            side.spill(rows)
+            if stopped:
                 break
     side.finish()
     side.wall = time.perf_counter() - start
