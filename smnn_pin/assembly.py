@@ -24,9 +24,9 @@ Two families of rules:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -43,18 +43,24 @@ from .plants.interface import Interface
 from .plants.mujoco import MujocoPlant
 from .plants.mujoco_model import mujoco_options
 from .plants.spec import check_plant_step
-from .references import Command, Reference
-from .robot import Payload, Robot, load_robot, locked_values
+from .references import Command, Reference, Sampled
+from .robot import Payload, Robot, load_robot, locked_values, robot_record
 from .scenario import PAPER_ROBOT, Scenario, default_locked_joints
+from .sensors import Sensor, make_sensor
 
 __all__ = [
     "Built",
     "build",
+    "ee_logs",
     "gravity_scale",
     "recorded_scenario",
     "scenario_locked_joints",
     "true_plant",
 ]
+
+
+#: ``logs(t, q) -> name -> (m, ...)`` of a window of samples (or None), and the logs' shapes of one sample.
+EELogs = tuple[Callable[[np.ndarray, np.ndarray], dict[str, np.ndarray]] | None, dict[str, tuple[int, ...]]]
 
 
 @dataclass
@@ -69,6 +75,11 @@ class Built:
         controller: The controller (one member).
         rules: What the scenario's rules made of it (family, gravity scale, torque limits).
         plant_spec: The true arm as data, which every plant realises.
+        records: The run's records of the scenario (:func:`recorded_scenario`) and of the
+            nominal model (:func:`~smnn_pin.robot.robot_record`).
+        sensor: The scenario's measurement model, or None (exact).
+        samples: The reference on the run's sample grid (:class:`~smnn_pin.references.Sampled`).
+        ee_logs: For a Cartesian path, its end effector's logs (:func:`ee_logs`).
     """
 
     scenario: Scenario
@@ -78,6 +89,10 @@ class Built:
     controller: Controller
     rules: dict[str, Any]
     plant_spec: PlantSpec
+    records: dict[str, Any] = field(default_factory=dict)
+    sensor: Sensor | None = None
+    samples: Sampled | None = None
+    ee_logs: EELogs = (None, {})
 
 
 def scenario_locked_joints(scenario: Scenario) -> tuple[str, ...]:
@@ -129,13 +144,16 @@ def gravity_scale(
     return np.maximum(g, np.minimum(floor, FLOOR_PER_INERTIA * inertia))
 
 
-def build(scenario: Scenario, robot: Robot | None = None, *, check_step: bool = True) -> Built:
+def build(
+    scenario: Scenario, robot: Robot | None = None, *, check_step: bool = True, samples: str | None = None
+) -> Built:
     """Load the robot, then make the plant, reference and controller of a scenario, in one pass.
 
-    The rules that need only the scenario come first (locked joints, the controller's options,
-    MuJoCo's integrator), then the robot is loaded and asked once for what the rules need
-    (home, limits, mass, M(q_home), G along the command path); every object is then made
-    once from those values. Nothing here calls back into the scenario.
+    The rules that need only the scenario come first (the controller's options), then the
+    robot is loaded and asked once for what the rules need (home, limits, mass, M(q_home), G
+    along the command path); every object is then made once from those values, the plant's
+    parts first, then the checks of the scenario's limits, then the reference on the run's
+    sample grid. Nothing here calls back into the scenario.
 
     Args:
         scenario: The scenario.
@@ -144,10 +162,16 @@ def build(scenario: Scenario, robot: Robot | None = None, *, check_step: bool = 
             Sweeps pass it to load a robot once for many scenarios.
         check_step: Refuse a Case 2 friction too stiff for the scenario's RK4 step
             (:func:`~smnn_pin.plants.spec.check_plant_step`); off for callers that choose the step afterwards.
+        samples: Also sample the reference on the run's grid (:attr:`Built.samples`):
+            ``"memory"`` the whole trajectory, once (the torque-demand check reads it too),
+            ``"stream"`` its first sample (the run reads its segments as it goes); None: no.
     """
     s = scenario
     paper = s.robot == PAPER_ROBOT
     motion = s.motion()
+    options, takes_limit = controller_options(
+        s.controller, s.controller_options, s.ts, s.seed, s.delay, s.torque_rate_limit
+    )
     # a preloaded robot is the scenario's if its end effector, chain and lock values are (caches
     # key robots on the rest)
     preloaded = (
@@ -157,7 +181,6 @@ def build(scenario: Scenario, robot: Robot | None = None, *, check_step: bool = 
         and all(locked_values(robot).get(name) == float(v) for name, v in s.lock_values.items())
         and robot.balance_inertia == bool(s.balance_inertia)
     )
-    rk4 = s.plant == "pinocchio" or mujoco_options(s.mujoco)["integrator"] == "rk4"
     if preloaded:
         nominal = robot.copy()  # type: ignore[union-attr]
     else:
@@ -171,6 +194,7 @@ def build(scenario: Scenario, robot: Robot | None = None, *, check_step: bool = 
             base=s.base,
             balance_inertia=bool(s.balance_inertia),
         )
+    recorded = recorded_scenario(s, nominal)
     nv = nominal.nv
     mass = nominal.total_mass()
     payload_mass = (1.0 if paper else s.payload_fraction * mass) if s.payload_mass is None else s.payload_mass
@@ -198,6 +222,7 @@ def build(scenario: Scenario, robot: Robot | None = None, *, check_step: bool = 
         room = np.minimum(center - lower, upper - center)  # the amplitude stays inside the limits
         amps = np.where(np.isfinite(room), np.minimum(amp, 0.8 * room), amp)
         reference = Reference(Command(s.reference, amps, center, period=2.0), wn=s.wn)
+    ee = ee_logs(reference, nominal)
     # the true arm
     inertia = nominal.mass_matrix(nominal.q_home)
     rules: dict[str, Any] = {"family": "paper"}
@@ -212,6 +237,8 @@ def build(scenario: Scenario, robot: Robot | None = None, *, check_step: bool = 
     viscous, coulomb, dist_amp = (12.0, 0.5, np.full(nv, 5.0)) if paper else (0.23 * g, 0.01 * g, 0.1 * g)
     viscous = np.broadcast_to(np.multiply(viscous, s.friction_scale), (nv,)).copy()
     coulomb = np.broadcast_to(np.multiply(coulomb, s.friction_scale), (nv,)).copy()
+    # the true arm's parts (the plant's rules), then the checks of the scenario's limits
+    rk4 = s.plant == "pinocchio" or mujoco_options(s.mujoco)["integrator"] == "rk4"
     if s.armature is not None:  # the rotor inertia the user states (after the rules: the URDF arm's)
         nominal.set_armature(check_armature(s.armature, nv, "armature"))
     arm, record = true_robot(nominal, s.plant_error, s.seed if s.plant_seed is None else s.plant_seed)
@@ -221,18 +248,24 @@ def build(scenario: Scenario, robot: Robot | None = None, *, check_step: bool = 
         true_inertia = arm.mass_matrix(arm.q_home)  # the arm the plant integrates (its rotor inertia)
         check_plant_step(true_inertia, viscous, s.substep, s.ts, nominal.joint_names, nominal.name)
     friction = Friction(viscous, coulomb)
-    disturbance = None
-    if s.disturbance_time is not None and s.disturbance_scale > 0:
-        disturbance = Disturbance.create(nv, dist_amp * s.disturbance_scale, 5.0, s.disturbance_time)
     events = []
     if s.payload_time is not None and payload_mass > 0:
         events.append(PayloadEvent(s.payload_time, Payload(payload_mass, nominal.end_effector)))
+    interface = Interface(s.delay, s.torque_rate_limit, nv=nv, hold_model=nominal)
+    disturbance = None
+    if s.disturbance_time is not None and s.disturbance_scale > 0:
+        disturbance = Disturbance.create(nv, dist_amp * s.disturbance_scale, 5.0, s.disturbance_time)
     # the default torque limit: the URDF's where it has them, none on the paper's arm
     torque_limit, limit_rule = resolve_torque_limit(s.torque_limit, nominal.effort_limit, paper)
-    options, source = controller_options(
-        s.controller, s.controller_options, torque_limit, s.ts, s.seed, s.delay, s.torque_rate_limit
-    )
-    interface = Interface(s.delay, s.torque_rate_limit, nv=nv, hold_model=nominal)
+    # what the plant clips is what the controller knows, unless its options set their own limit
+    if not takes_limit:
+        source = "none (the controller takes no torque limit)"
+    elif "torque_limit" in options:
+        source = "controller options"
+    elif torque_limit is None:
+        source = "controller default"  # (the practical SMNN's: the nominal model's effort limits)
+    else:
+        options["torque_limit"], source = torque_limit, "scenario (the plant's)"
     spec = PlantSpec(
         friction if s.case == 2 else None,
         disturbance,
@@ -250,47 +283,44 @@ def build(scenario: Scenario, robot: Robot | None = None, *, check_step: bool = 
     }
     if limit_rule is not None:
         rules["torque_limit_default"] = limit_rule
-    warn_torque_demand(nominal, reference, s.horizon, s.ts, s.substep, plant.torque_limit)
-    return Built(s, nominal, plant, reference, controller, rules, spec)
+    # the reference on the run's sample grid, and the torque it asks of the nominal arm
+    grid = (s.horizon, s.ts, s.substep)
+    sampled = None if samples is None else Sampled(reference, *grid, keep=samples == "memory")
+    trajectory = None if sampled is None else sampled.trajectory  # (a stream's is not kept: sampled there)
+    warn_torque_demand(nominal, reference, *grid, plant.torque_limit, trajectory)
+    sensor = make_sensor(s.sensor, s.seed, robot=nominal) if s.sensor is not None else None
+    records = {"scenario": recorded, "model": robot_record(nominal)}
+    return Built(s, nominal, plant, reference, controller, rules, spec, records, sensor, sampled, ee)
 
 
 def controller_options(
     name: str,
     given: dict[str, Any],
-    torque_limit: Any,
     ts: float,
     seed: int,
     delay: int = 0,
     torque_rate_limit: Any = None,
-) -> tuple[dict[str, Any], str]:
-    """A controller's options with what the scenario gives it; where its torque limit is from.
+) -> tuple[dict[str, Any], bool]:
+    """A controller's options with what the scenario gives it; whether it takes a torque limit.
 
-    A scenario's ``torque_limit`` is what the plant clips and, unless the controller's
-    options set their own ``torque_limit`` (the two set apart explicitly), what the
-    controller knows. Without either, a controller that takes a limit uses its own
-    default (the practical SMNN: the nominal model's effort limits). A controller that takes
-    ``ts`` (the practical preset's rule) gets the scenario's controller period unless its
-    options give one. A controller that takes a seed (``uses_seed = True``) gets the
-    scenario's unless its options give one.
+    A controller that takes ``ts`` (the practical preset's rule) gets the scenario's controller
+    period unless its options give one; one that takes a seed (``uses_seed = True``) the
+    scenario's, and one that takes them the loop's delay and torque rate limit. Its torque
+    limit is the scenario's unless its options give one (:func:`build`).
     """
     options = dict(given)
     factory = REGISTRY.get(name)
     if getattr(factory, "uses_seed", False):
         options.setdefault("seed", seed)
     if factory is None or not takes_option(factory, "torque_limit"):
-        return options, "none (the controller takes no torque limit)"
+        return options, False
     if takes_option(factory, "ts"):
         options.setdefault("ts", ts)  # a rule that designs for the period it runs at
     if delay and takes_option(factory, "delay"):
         options.setdefault("delay", delay)  # ... and for the loop's delay and rate limit
     if torque_rate_limit is not None and takes_option(factory, "torque_rate_limit"):
         options.setdefault("torque_rate_limit", torque_rate_limit)
-    if "torque_limit" in options:
-        return options, "controller options"
-    if torque_limit is None:
-        return options, "controller default"
-    options["torque_limit"] = torque_limit
-    return options, "scenario (the plant's)"
+    return options, True
 
 
 def true_plant(built: Built) -> Any:
@@ -313,3 +343,24 @@ def recorded_scenario(scenario: Scenario, robot: Robot) -> dict[str, Any]:
         changes["mujoco"] = {**scenario.mujoco, "mjcf": path, "mjcf_sha256": file_sha256(path)}
     d: dict[str, Any] = replace(scenario, **changes).to_dict()
     return d
+
+
+def ee_logs(reference: Reference, robot: Robot) -> EELogs:
+    """For a Cartesian path: ``logs(t, q)`` of the end effector's path, and their shapes.
+
+    The logs are ``ee_position`` (forward kinematics of q) and ``ee_target`` [m]; for any
+    other motion: (None, {}).
+    """
+    target = getattr(reference, "ee_target", None)
+    if target is None:
+        return None, {}
+    frame = getattr(reference, "ee_frame", None) or robot.end_effector
+
+    def logs(t: np.ndarray, qs: np.ndarray) -> dict[str, np.ndarray]:
+        pos = np.full((t.size, 3), np.nan)
+        for k, q in enumerate(qs):
+            if np.all(np.isfinite(q)):
+                pos[k] = robot.frame_position(q, frame)
+        return {"ee_position": pos, "ee_target": np.asarray(target(t), dtype=float)}
+
+    return logs, {"ee_position": (3,), "ee_target": (3,)}

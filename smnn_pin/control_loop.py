@@ -42,13 +42,13 @@ import math
 import signal
 import time
 from dataclasses import replace
+from functools import partial
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
-from .assembly import Built, build, recorded_scenario, true_plant
-from .checks import check_times
+from .assembly import Built, build, true_plant
 from .controllers.base import Controller
 from .exceptions import ConfigurationError, SampleTimeError, ShapeError, SimulationDiverged
 from .loop import ControlLoopBatch, SimulationResult, member_result, run_config, run_plant
@@ -56,11 +56,11 @@ from .loop.windowed import WindowedSide
 from .plants import SampledPlant
 from .recording import RunRecording
 from .references import SEGMENT_ROWS
-from .robot import Robot, robot_record
+from .robot import Robot
 from .scenario import Scenario
-from .sensors import Sensor, make_sensor
+from .sensors import Sensor
 
-__all__ = ["ControlLoop", "ee_extra", "end_effector_logs", "run"]
+__all__ = ["ControlLoop", "end_effector_logs", "run"]
 
 #: A call within this fraction of Ts before a sample instant counts as that instant.
 TIME_SLACK = 1e-6
@@ -120,31 +120,24 @@ class ControlLoop:
         if int(window) < 1:
             raise ConfigurationError(f"window must be at least 1 sample, got {window}")
         self._window, self._write_behind = int(window), bool(write_behind)
-        built = build(scenario)
+        self.out = None if out is None else Path(out)
+        # the reference is sampled once (in memory), or read a window at a time as the run goes
+        built = build(scenario, samples="memory" if self.out is None else "stream")
+        samples = built.samples
+        assert samples is not None
         self.scenario = scenario
         self._built: Built = built
         self.robot: Robot = built.robot
         self.controller: Controller = built.controller
-        records = {"scenario": recorded_scenario(scenario, built.robot), "model": robot_record(built.robot)}
-        if sensor is None and scenario.sensor is not None:
-            sensor = make_sensor(scenario.sensor, scenario.seed, robot=built.robot)
-        self.sensor = sensor
+        self.sensor = built.sensor if sensor is None else sensor
         self.horizon, self.ts = float(scenario.horizon), float(scenario.ts)
         self.substep = float(scenario.substep)
-        self.out = None if out is None else Path(out)
-        reference = built.reference
-        if self.out is None:
-            traj = reference.trajectory(self.horizon, self.ts, self.substep)  # (checks the times)
-            self._ref: tuple[np.ndarray, ...] | None = (traj.qd, traj.qm, traj.dqm, traj.ddqm)
-            times, qm0 = traj.t, traj.qm[0]
-        else:  # the reference is read a segment at a time, as the run goes
-            self._ref = None
-            times = np.arange(check_times(self.horizon, self.ts, self.substep)[0] + 1) * self.ts
-            qm0 = next(iter(reference.segments(self.horizon, self.ts, self.substep, rows=1))).qm[0]
-        self.n = times.size - 1
-        self.times = np.array(times)
+        traj = samples.trajectory
+        self._ref = None if traj is None else (traj.qd, traj.qm, traj.dqm, traj.ddqm)
+        self.n = samples.n
+        self.times = np.array(samples.times)
         self.times.setflags(write=False)
-        self.q0 = self.robot.coords_to_config(qm0)
+        self.q0 = self.robot.coords_to_config(samples.qm0)
         self.v0 = np.zeros(self.robot.nv)
         self._q_shape, self._v_shape = (self.robot.nq,), (self.robot.nv,)
         for arr in (self.q0, self.v0):
@@ -154,16 +147,15 @@ class ControlLoop:
         self._side: ControlLoopBatch
         if self._ref is None:
             self._side = WindowedSide(
-                self.controller, sensor,
-                lambda: reference.segments(self.horizon, self.ts, self.substep, self._window),
-                self.n, min(self._window, self.n + 1), self.robot.nv, self._spill, nq=self.robot.nq,
+                self.controller, self.sensor, partial(samples.segments, self._window), self.n,
+                min(self._window, self.n + 1), self.robot.nv, self._spill, nq=self.robot.nq,
                 euclidean=self.robot.is_euclidean, torque_limit=plant.torque_limit,
                 schedule=plant.scheduled_events(), divergence_limit=self.divergence_limit,
             )  # fmt: skip
         else:
             self._side = ControlLoopBatch(
                 [(self.controller, np.array([0]))],
-                sensor,
+                self.sensor,
                 tuple(np.asarray(a)[:, None, :] for a in self._ref),
                 np.zeros(1, dtype=int),
                 self.times,
@@ -174,15 +166,10 @@ class ControlLoop:
                 divergence_limit=self.divergence_limit,
             )
         self.config: dict[str, Any] = run_config(
-            plant, self.controller, built.reference, sensor, self.horizon, self.ts, self.substep,
+            plant, self.controller, built.reference, self.sensor, self.horizon, self.ts, self.substep,
             self.divergence_limit,
         )  # fmt: skip
-        self.config.update(
-            records,
-            rules=built.rules,
-            case=scenario.case,
-            seed=scenario.seed,
-        )
+        self.config.update(built.records, rules=built.rules, case=scenario.case, seed=scenario.seed)
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -206,7 +193,7 @@ class ControlLoop:
         self._win_k0, self._win_end, self._win_times = 0, 0, [0.0]
         self.recording: RunRecording | None = None
         if self.out is not None:
-            extra, shapes = ee_extra(self._built)
+            extra, shapes = self._built.ee_logs
             self.recording = RunRecording(
                 self.out, self.config, self.robot.nq, self.robot.nv,
                 {name: arr.shape[2:] for name, arr in self._side.logs.items()},
@@ -471,34 +458,9 @@ def run(scenario: Scenario, *, raise_on_divergence: bool = False, sensor: Any = 
     return result
 
 
-def ee_extra(
-    built: Built,
-) -> tuple[Callable[[np.ndarray, np.ndarray], dict[str, np.ndarray]] | None, dict[str, tuple[int, ...]]]:
-    """For a Cartesian path: ``logs(t, q)`` of the end effector's path, and their shapes.
-
-    The logs are ``ee_position`` (forward kinematics of q) and ``ee_target`` [m]; for any
-    other motion: (None, {}).
-    """
-    ref = built.reference
-    target = getattr(ref, "ee_target", None)
-    if target is None:
-        return None, {}
-    robot = built.robot
-    frame = getattr(ref, "ee_frame", None) or robot.end_effector
-
-    def logs(t: np.ndarray, qs: np.ndarray) -> dict[str, np.ndarray]:
-        pos = np.full((t.size, 3), np.nan)
-        for k, q in enumerate(qs):
-            if np.all(np.isfinite(q)):
-                pos[k] = robot.frame_position(q, frame)
-        return {"ee_position": pos, "ee_target": np.asarray(target(t), dtype=float)}
-
-    return logs, {"ee_position": (3,), "ee_target": (3,)}
-
-
 def end_effector_logs(result: SimulationResult, built: Built) -> SimulationResult:
     """For a Cartesian path: add ``ee_position`` (forward kinematics of q) and ``ee_target`` logs [m]."""
-    logs, _ = ee_extra(built)
+    logs, _ = built.ee_logs
     if logs is None:
         return result
     return replace(result, logs={**result.logs, **logs(result.t, result.q)})

@@ -72,10 +72,9 @@ class RunRecording:
         shapes.update(t=(), q=(nq,))
         for name, shape in {**log_shapes, **(extra_shapes or {})}.items():
             shapes[f"log_{name}"] = tuple(shape)
+        self.recorder = Recorder(self.out, shapes, chunk=rows, every=self.every, write_behind=write_behind)
         self.metrics = StreamMetrics(config, nv)
-        self.recorder = Recorder(
-            self.out, shapes, chunk=rows, every=self.every, sinks=[self.metrics], write_behind=write_behind
-        )
+        self.recorder.sinks.append(self.metrics)
         self.written: dict[str, Any] | None = None
         # what a reader of the parts needs if the process dies before close() (a SIGKILL)
         stopped = "the run stopped before its record was closed (killed?)"

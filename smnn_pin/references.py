@@ -332,6 +332,47 @@ class Reference:
         return {"command": self.command.to_dict(), "wn": self.wn}
 
 
+class Sampled:
+    """A reference on a run's sample grid t_k = k Ts, k = 0..N, the grid checked once.
+
+    Args:
+        reference: The reference.
+        horizon: Final time [s].
+        ts: Controller period Ts [s].
+        substep: RK4 step h [s].
+        keep: Sample the whole trajectory here, once, and keep it (an in-memory run and the
+            torque-demand check read it); else only its first sample, and :meth:`segments`
+            samples it again at each pass (a long run in bounded memory).
+
+    Attributes:
+        n: Index N of the last sample (horizon / Ts).
+        times: The sample instants (N+1,) [s], read-only.
+        trajectory: The whole trajectory when kept, else None.
+        qm0: q_m(0) (nv,) in joint coordinates.
+
+    Raises:
+        ConfigurationError: Times not positive, or not integer multiples.
+    """
+
+    def __init__(self, reference: Reference, horizon: float, ts: float, substep: float, *, keep: bool):
+        self.reference, self.horizon, self.ts, self.substep = reference, horizon, ts, substep
+        # (the samples of Reference.trajectory: its segments, joined)
+        segments = reference.segments(horizon, ts, substep, SEGMENT_ROWS if keep else 1)
+        first = next(segments)
+        self.qm0 = first.qm[0]
+        self.trajectory = join_segments([first, *segments]) if keep else None
+        if self.trajectory is not None:
+            self.times = self.trajectory.t
+        else:
+            self.times = np.arange(check_times(horizon, ts, substep)[0] + 1) * ts
+            self.times.setflags(write=False)
+        self.n = self.times.size - 1
+
+    def segments(self, rows: int = SEGMENT_ROWS) -> Iterator[RefTrajectory]:
+        """The reference's samples, ``rows`` at a time (:meth:`Reference.segments`)."""
+        return self.reference.segments(self.horizon, self.ts, self.substep, rows)
+
+
 def paper_reference(kind: str = "sinusoid", nv: int = 2, wn: float = 10.0) -> Reference:
     """The paper's reference: 1 rad on each joint, period 2 s, through the wn filter."""
     return Reference(Command(kind, np.ones(nv), np.zeros(nv), period=2.0), wn=wn)

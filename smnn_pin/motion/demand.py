@@ -63,12 +63,19 @@ def demand_warning(robot: Robot, peak: np.ndarray, limit: np.ndarray) -> str | N
 
 
 def warn_torque_demand(
-    robot: Robot, reference: Reference, horizon: float, ts: float, substep: float, limit: np.ndarray | None
+    robot: Robot,
+    reference: Reference,
+    horizon: float,
+    ts: float,
+    substep: float,
+    limit: np.ndarray | None,
+    trajectory: RefTrajectory | None = None,
 ) -> str | None:
     """Warn once, in one line (no source line under it), if the reference exceeds a limit.
 
     The same robot, reference and limit warn once per process (a sweep builds many members of
-    one reference) and are evaluated once (:data:`_CHECKED`).
+    one reference) and are evaluated once (:data:`_CHECKED`). ``trajectory``: the reference
+    already sampled at (horizon, ts, substep), else it is sampled here.
 
     Returns:
         The warning's text, or None when the reference stays within every limit (or no limit).
@@ -82,7 +89,8 @@ def warn_torque_demand(
     )
     if key in _CHECKED:
         return _CHECKED[key]
-    trajectory = reference.trajectory(horizon, ts, substep)
+    if trajectory is None:
+        trajectory = reference.trajectory(horizon, ts, substep)
     text = demand_warning(robot, peak_demand(robot, trajectory), np.asarray(limit, dtype=float))
     _CHECKED[key] = text
     if text is not None:
