@@ -914,6 +914,44 @@ namespace
     return out;
   }
 
+  // Computed torque (Eq. 34) of B members of one model, computed_torque's operations in its
+  // order: e = qm - q, e' = qm' - v, a = (qm'' + kd e') + kp e, tau = RNEA(q, v, a), (B, n), a new
+  // array. q, v are (B, n); the reference rows and the gains are (B, n), or (1, n) when every
+  // member shares them. Members are independent: a member's torque does not depend on its batch.
+  bp::object ct_step(
+    const bp::object & model_obj, const bp::object & data_obj, const bp::object & q_in, const bp::object & v_in,
+    const bp::object & qm_in, const bp::object & dqm_in, const bp::object & ddqm_in, const bp::object & kd_in,
+    const bp::object & kp_in)
+  {
+    const Model & model = bp::extract<const Model &>(model_obj);
+    Data & data = bp::extract<Data &>(data_obj);
+    const npy_intp n = model.nv;
+    if (model.nq != n)
+      throw std::invalid_argument("ct_step: a Euclidean robot (nq = nv) only");
+    const npy_intp b = dim_of(q_in, 0, "q", 2);
+    const npy_intp r = dim_of(qm_in, 0, "qm", 2) == 1 ? 1 : b;  // reference rows: 1 or B
+    const npy_intp g = dim_of(kd_in, 0, "kd", 2) == 1 ? 1 : b;  // gain rows: 1 or B
+    bp::object q_arr = as_array(q_in, {b, n}, "q", false), v_arr = as_array(v_in, {b, n}, "v", false),
+               qm_arr = as_array(qm_in, {r, n}, "qm", false), dqm_arr = as_array(dqm_in, {r, n}, "dqm", false),
+               ddqm_arr = as_array(ddqm_in, {r, n}, "ddqm", false), kd_arr = as_array(kd_in, {g, n}, "kd", false),
+               kp_arr = as_array(kp_in, {g, n}, "kp", false);
+    const double *q = data_of(q_arr), *v = data_of(v_arr), *qm = data_of(qm_arr), *dqm = data_of(dqm_arr),
+                 *ddqm = data_of(ddqm_arr), *kd = data_of(kd_arr), *kp = data_of(kp_arr);
+    bp::object out = new_array({b, n});
+    double * tau = data_of(out);
+    std::vector<double> acc(n);
+    const npy_intp rs = r == 1 ? 0 : n, gs = g == 1 ? 0 : n;
+    for (npy_intp i = 0; i < b; ++i)
+    {
+      const double *qi = q + i * n, *vi = v + i * n, *qmi = qm + i * rs, *dqmi = dqm + i * rs,
+                   *ddqmi = ddqm + i * rs, *kdi = kd + i * gs, *kpi = kp + i * gs;
+      for (npy_intp j = 0; j < n; ++j)
+        acc[j] = (ddqmi[j] + kdi[j] * (dqmi[j] - vi[j])) + kpi[j] * (qmi[j] - qi[j]);
+      VecMap(tau + i * n, n) = pinocchio::rnea(model, data, CVecMap(qi, n), CVecMap(vi, n), CVecMap(acc.data(), n));
+    }
+    return out;
+  }
+
   void translate_invalid(const std::invalid_argument & exc)
   {
     PyErr_SetString(PyExc_ValueError, exc.what());
@@ -950,6 +988,9 @@ BOOST_PYTHON_MODULE(_kernels)
   bp::def(
     "rbf_adapt", &rbf_adapt, bp::args("W", "V", "m", "s", "S", "e", "Q", "Q_V", "Q_m", "Q_S", "eta", "dt"),
     "One explicit Euler step of Eqs. 17-20 of B networks, W, V, m, s updated in place.");
+  bp::def(
+    "ct_step", &ct_step, bp::args("model", "data", "q", "v", "qm", "dqm", "ddqm", "kd", "kp"),
+    "Computed torque (Eq. 34) of B members: the torques (B, nv), as smnn_pin.controllers.computed_torque.");
   bp::def(
     "practical_step", &practical_step,
     bp::args("model", "data", "t", "dt", "q", "v", "ref", "net", "constants", "state", "int_state", "bool_state", "flags"),

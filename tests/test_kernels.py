@@ -20,11 +20,14 @@ import pytest
 from tolerances import assert_within_rounding
 
 from smnn_pin import Scenario, kernels, run
+from smnn_pin.controllers import ComputedTorque
+from smnn_pin.controllers.computed_torque import computed_torque
 from smnn_pin.controllers.rbf import RBFEval, evaluate
 from smnn_pin.controllers.smnn import adaptation_rates
 from smnn_pin.dynamics import BatchModel
 from smnn_pin.exceptions import ConfigurationError
 from smnn_pin.plants import Disturbance, Friction, Plant, PlantBatch
+from smnn_pin.references import RefSample
 from smnn_pin.robot import Payload, load_robot
 
 
@@ -153,6 +156,56 @@ def test_compiled_network_and_adaptation_are_the_numpy_ones(shape):
     i = len(W) - 1
     one = evaluate(W[i:], V[i:], m[i:], s[i:], e[i:], mod)
     assert all(np.array_equal(a[0], b[i]) for a, b in zip(one, fast))
+
+
+@pytest.mark.parametrize("name", ["two_link_wai2003", "ur5"])
+def test_compiled_computed_torque_is_the_numpy_law(name):
+    """``ct_step`` is Eq. 34 as :func:`computed_torque` computes it, for one member and for a batch."""
+    robot = load_robot(name)
+    rng = np.random.default_rng(7)
+    b, nv = 3, robot.nv
+    q, v, qm, dqm, ddqm = (rng.uniform(-1.5, 1.5, (b, nv)) for _ in range(5))
+    lam = rng.uniform(5.0, 30.0, (b, nv))
+    kd, kp = 2.0 * lam, lam**2
+    dyn = BatchModel(robot.model)
+    want = computed_torque(dyn, q, v, qm - q, dqm - v, ddqm, kd, kp)
+    mod = kernels._MODULE
+    got = mod.ct_step(robot.model, robot.data, q, v, qm, dqm, ddqm, kd, kp)
+    _close(got, want, n=10 * nv, what=f"{name} ct_step, a batch")  # one RNEA pass (and 4 roundings of a)
+    # one member, the reference rows and the gains shared (1, nv): the member's own torque
+    one = mod.ct_step(robot.model, robot.data, q[1:2], v[1:2], qm[1:2], dqm[1:2], ddqm[1:2], kd[1:2], kp[1:2])
+    _close(one[0], want[1], n=10 * nv, what=f"{name} ct_step, one member")
+    shared = mod.ct_step(robot.model, robot.data, q, v, qm[:1], dqm[:1], ddqm[:1], kd[:1], kp[:1])
+    want_shared = computed_torque(dyn, q, v, qm[:1] - q, dqm[:1] - v, ddqm[:1], kd[:1], kp[:1])
+    _close(shared, want_shared, n=10 * nv, what=f"{name} ct_step, shared rows")
+    assert np.abs(want).max() > 1.0  # the law did something
+    # the controller takes it for a single member when compiled, numpy otherwise and for a stack
+    ref = RefSample(qm[:1] * 0, qm[:1], dqm[:1], ddqm[:1])
+    with kernels.use("compiled"):
+        fast = ComputedTorque(robot, lam=12.0)
+        stacked = ComputedTorque.stack([fast, ComputedTorque(robot, lam=12.0)])
+    with kernels.use("numpy"):
+        slow = ComputedTorque(robot, lam=12.0)
+    assert fast._compiled and not slow._compiled and not stacked._compiled
+    tau_fast, tau_slow = fast.compute(0.0, q[:1], v[:1], ref), slow.compute(0.0, q[:1], v[:1], ref)
+    _close(tau_fast, tau_slow, n=10 * nv, what=f"{name} ComputedTorque.compute")
+
+
+def test_the_computed_torque_kernel_rejects_bad_arrays_with_a_clear_error():
+    robot = load_robot("two_link_wai2003")
+    mod, z = kernels._MODULE, np.zeros((1, 2))
+    with pytest.raises(ValueError, match="qm: wrong shape"):
+        mod.ct_step(robot.model, robot.data, z, z, np.zeros((1, 3)), z, z, z, z)
+    with pytest.raises(ValueError, match="q: must be a numpy array with 2 axes"):
+        mod.ct_step(robot.model, robot.data, np.zeros(2), z, z, z, z, z, z)
+    with pytest.raises(ValueError, match="kp: wrong shape"):
+        mod.ct_step(robot.model, robot.data, np.zeros((2, 2)), np.zeros((2, 2)), z, z, z, z, np.zeros((3, 2)))
+    pendulum = load_robot("double_pendulum_continuous")
+    with pytest.raises(ValueError, match="a Euclidean robot"):
+        mod.ct_step(pendulum.model, pendulum.data, np.zeros((1, 4)), z, z, z, z, z, z)
+    # non-contiguous and integer inputs are converted, not misread
+    tau = mod.ct_step(robot.model, robot.data, np.ones((1, 4))[:, ::2], z.astype(int), z, z, z, z, z)
+    _close(tau[0], pin.rnea(robot.model, robot.data, np.ones(2), np.zeros(2), np.zeros(2)), n=20)
 
 
 def test_the_network_kernel_rejects_bad_arrays_with_a_clear_error():

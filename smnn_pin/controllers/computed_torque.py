@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import kernels
 from ..checks import positive_joint_vector
 from ..dynamics import BatchModel
 from ..references import RefSample
@@ -67,9 +68,28 @@ class ComputedTorque(Controller):
         self.lam = positive_joint_vector(lam, self.nv, "lam")
         self._kd = 2.0 * self.lam[None]
         self._kp = self.lam[None] ** 2
+        self.reset()
+
+    def reset(self) -> None:
+        """Choose the law's implementation for the run (:mod:`smnn_pin.kernels`).
+
+        A single member of a Euclidean robot (nq = nv) takes the compiled law when it is built
+        (``_kernels.ct_step``: the operations of :func:`computed_torque` in its order, and the
+        same RNEA, in one call); a batch keeps the numpy law, whose RNEA runs on the batch's
+        threads (``pin.rneaInParallel``).
+        """
+        module = kernels.compiled()
+        self._compiled = (
+            self.size == 1 and self.robot.nq == self.nv and module is not None and hasattr(module, "ct_step")
+        )
 
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: RefSample) -> np.ndarray:
         """Torques of Eq. 34, (B, nv)."""
+        if self._compiled and len(q) == 1:
+            dyn = self.dynamics
+            return kernels.module().ct_step(  # type: ignore[union-attr, no-any-return]
+                dyn.model, dyn.data, q, v, ref.qm, ref.dqm, ref.ddqm, self._kd, self._kp
+            )
         e, de = self.tracking_error(q, v, ref)
         return computed_torque(self.dynamics, q, v, e, de, ref.ddqm, self._kd, self._kp)
 
