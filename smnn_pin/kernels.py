@@ -2,8 +2,9 @@
 
 The plant's RK4 substeps (ABA per stage, friction, disturbance), the nominal
 model's batched CRBA, the SMNN's RBF network with its adaptation laws (Eqs. 8,
-17-20) and the SMNNs' whole law, member by member
-(:mod:`~smnn_pin.controllers.compiled_law`) have two implementations of the same
+17-20), the SMNNs' whole law, member by member
+(:mod:`~smnn_pin.controllers.compiled_law`), and computed torque's law for a single
+member (:class:`~smnn_pin.controllers.ComputedTorque`) have two implementations of the same
 operations in the same order:
 
 * ``compiled``: :mod:`smnn_pin._kernels`, a small C++ extension (Boost.Python, the

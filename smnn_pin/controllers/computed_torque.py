@@ -87,8 +87,9 @@ class ComputedTorque(Controller):
         """Torques of Eq. 34, (B, nv)."""
         if self._compiled and len(q) == 1:
             dyn = self.dynamics
+            _, qm, dqm, ddqm = ref
             return kernels.module().ct_step(  # type: ignore[union-attr, no-any-return]
-                dyn.model, dyn.data, q, v, ref.qm, ref.dqm, ref.ddqm, self._kd, self._kp
+                dyn.model, dyn.data, q, v, qm, dqm, ddqm, self._kd, self._kp
             )
         e, de = self.tracking_error(q, v, ref)
         return computed_torque(self.dynamics, q, v, e, de, ref.ddqm, self._kd, self._kp)
