@@ -76,9 +76,10 @@ class Built:
         rules: What the scenario's rules made of it (family, gravity scale, torque limits).
         plant_spec: The true arm as data, which every plant realises.
         records: The run's records of the scenario (:func:`recorded_scenario`) and of the
-            nominal model (:func:`~smnn_pin.robot.robot_record`).
+            nominal model (:func:`~smnn_pin.robot.robot_record`) (for a run of its own).
         sensor: The scenario's measurement model, or None (exact).
-        samples: The reference on the run's sample grid (:class:`~smnn_pin.references.Sampled`).
+        samples: The reference on the run's sample grid (:class:`~smnn_pin.references.Sampled`)
+            (for a run of its own).
         ee_logs: For a Cartesian path, its end effector's logs (:func:`ee_logs`).
     """
 
@@ -145,7 +146,7 @@ def gravity_scale(
 
 
 def build(
-    scenario: Scenario, robot: Robot | None = None, *, check_step: bool = True, samples: str | None = None
+    scenario: Scenario, robot: Robot | None = None, *, check_step: bool = True, run: str | None = None
 ) -> Built:
     """Load the robot, then make the plant, reference and controller of a scenario, in one pass.
 
@@ -162,9 +163,11 @@ def build(
             Sweeps pass it to load a robot once for many scenarios.
         check_step: Refuse a Case 2 friction too stiff for the scenario's RK4 step
             (:func:`~smnn_pin.plants.spec.check_plant_step`); off for callers that choose the step afterwards.
-        samples: Also sample the reference on the run's grid (:attr:`Built.samples`):
-            ``"memory"`` the whole trajectory, once (the torque-demand check reads it too),
-            ``"stream"`` its first sample (the run reads its segments as it goes); None: no.
+        run: For a run of its own (:class:`~smnn_pin.control_loop.ControlLoop`), its records
+            and the reference on its sample grid (:attr:`Built.samples`): ``"memory"`` the whole
+            trajectory, sampled once (the torque-demand check reads it too), ``"stream"`` its first
+            sample (the run reads its segments as it goes). None: neither (a batch samples and
+            records its members itself).
     """
     s = scenario
     paper = s.robot == PAPER_ROBOT
@@ -194,7 +197,7 @@ def build(
             base=s.base,
             balance_inertia=bool(s.balance_inertia),
         )
-    recorded = recorded_scenario(s, nominal)
+    recorded = None if run is None else recorded_scenario(s, nominal)
     nv = nominal.nv
     mass = nominal.total_mass()
     payload_mass = (1.0 if paper else s.payload_fraction * mass) if s.payload_mass is None else s.payload_mass
@@ -285,11 +288,11 @@ def build(
         rules["torque_limit_default"] = limit_rule
     # the reference on the run's sample grid, and the torque it asks of the nominal arm
     grid = (s.horizon, s.ts, s.substep)
-    sampled = None if samples is None else Sampled(reference, *grid, keep=samples == "memory")
+    sampled = None if run is None else Sampled(reference, *grid, keep=run == "memory")
     trajectory = None if sampled is None else sampled.trajectory  # (a stream's is not kept: sampled there)
     warn_torque_demand(nominal, reference, *grid, plant.torque_limit, trajectory)
     sensor = make_sensor(s.sensor, s.seed, robot=nominal) if s.sensor is not None else None
-    records = {"scenario": recorded, "model": robot_record(nominal)}
+    records = {} if recorded is None else {"scenario": recorded, "model": robot_record(nominal)}
     return Built(s, nominal, plant, reference, controller, rules, spec, records, sensor, sampled, ee)
 
 

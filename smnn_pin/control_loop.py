@@ -122,7 +122,7 @@ class ControlLoop:
         self._window, self._write_behind = int(window), bool(write_behind)
         self.out = None if out is None else Path(out)
         # the reference is sampled once (in memory), or read a window at a time as the run goes
-        built = build(scenario, samples="memory" if self.out is None else "stream")
+        built = build(scenario, run="memory" if self.out is None else "stream")
         samples = built.samples
         assert samples is not None
         self.scenario = scenario
