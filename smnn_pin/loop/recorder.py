@@ -17,6 +17,9 @@ would grow that; written pages only sit in the kernel's page cache.
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import IO, Any, Callable, Iterator, Mapping, Sequence
@@ -81,6 +84,19 @@ class _PartFile:
             self.commit()
             self.fp.close()
             self.fp = None
+
+
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """SIGINT and SIGTERM wait for the end of the block (in the main thread, where they act)."""
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
 
 
 class Recorder:
@@ -188,21 +204,27 @@ class Recorder:
             self.flush()
 
     def flush(self) -> None:
-        """Hand the filled rows to the sinks, write the kept ones, and empty the buffers."""
+        """Hand the filled rows to the sinks, write the kept ones, and empty the buffers.
+
+        A chunk is written whole, once: SIGINT and SIGTERM that arrive meanwhile act when it is
+        done (an interrupt between the files' writes and the emptied buffers had the close that
+        follows it write the chunk a second time).
+        """
         m = self.filled
         if m == 0 or self.closed:
             return
-        view = {name: buf[:m] for name, buf in self.buffers.items()}
-        if self._writer is None:
-            self._write(view, self.rows)
-        else:
-            view = {name: arr.copy() for name, arr in view.items()}
-            self._wait()
-            self._pending = self._writer.submit(self._write, view, self.rows)
-        self.rows += m
-        for name, buf in self.buffers.items():
-            buf[:m] = self._blank((), buf.dtype)
-        self.filled = 0
+        with _signals_deferred():
+            view = {name: buf[:m] for name, buf in self.buffers.items()}
+            if self._writer is None:
+                self._write(view, self.rows)
+            else:
+                view = {name: arr.copy() for name, arr in view.items()}
+                self._wait()
+                self._pending = self._writer.submit(self._write, view, self.rows)
+            self.rows += m
+            for name, buf in self.buffers.items():
+                buf[:m] = self._blank((), buf.dtype)
+            self.filled = 0
 
     def _write(self, view: Mapping[str, np.ndarray], row0: int) -> None:
         """The sinks on a chunk from row ``row0`` on, then its kept rows to the files."""
