@@ -15,18 +15,28 @@ All mark the run's events (payload change, disturbance on) with vertical
 lines and a divergence with a red line. They build a bare
 :class:`~matplotlib.figure.Figure` (no pyplot, so no global figure state and
 no display needed; PNGs are rendered by Agg) and ``save_*`` write a PNG.
+
+A signal longer than two samples per pixel column of a figure is drawn from
+its :func:`envelope`, the first minimum and maximum of each column: the same
+line as every sample would draw (a spike of one sample, chattering and the
+band of a relay's torque stay), at a cost and memory bounded by the figure's
+width, not by the run's length.
 """
 
 from __future__ import annotations
 
+import gc
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import IO, Any, Iterator, Mapping, Sequence
 
 import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.axis import Ticker
+from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
-from matplotlib.ticker import MaxNLocator, ScalarFormatter
+from matplotlib.ticker import MaxNLocator, NullFormatter, NullLocator, ScalarFormatter
 
 from .exceptions import ConfigurationError
 from .loop import SimulationResult
@@ -44,6 +54,11 @@ CASE_LABELS = {1: "Case 1 (no friction)", 2: "Case 2 (friction)"}
 
 #: Default PNG resolution [dots per inch]; with the default sizes a figure is 1200 x 800 px.
 DPI = 100
+
+#: Pixel columns a line's :func:`envelope` resolves: a figure's default width (12 in) at :data:`DPI`,
+#: so a panel of any figure here, saved at up to that resolution, gets one min/max pair or more per
+#: pixel column.
+ENVELOPE_COLUMNS = 1200
 
 _EVENT_STYLE: dict[str, Any] = {"color": "0.35", "linestyle": "--", "linewidth": 1.0}
 _DIVERGED_STYLE: dict[str, Any] = {"color": "tab:red", "linestyle": "-", "linewidth": 1.5}
@@ -138,6 +153,46 @@ def event_lines(ax: Axes, events: Sequence[tuple[float, str]], label: bool = Fal
             )
 
 
+def envelope(t: np.ndarray, y: np.ndarray, columns: int = ENVELOPE_COLUMNS) -> tuple[np.ndarray, np.ndarray]:
+    """The samples of the line ``y(t)`` that draw it at ``columns`` pixel columns: per column, min and max.
+
+    Splits the time range into ``columns`` equal columns and keeps, in time order, the
+    first sample of each column's minimum and of its maximum, the first and the last
+    sample, and every NaN (where the line breaks). Drawn, they give the line every
+    sample would: a column's vertical extent is its min to max whatever the order of
+    the samples inside, so a spike of one sample and chattering stay visible. A line
+    of at most two samples per column is returned as given (the same arrays).
+
+    Args:
+        t: Sample times, increasing, shape (n,).
+        y: Values, shape (n,).
+        columns: Pixel columns to resolve.
+
+    Returns:
+        ``(t, y)`` of the kept samples (at most ``2 * columns + 2`` plus the NaNs).
+    """
+    t, y = np.asarray(t), np.asarray(y)
+    n = len(t)
+    if n <= 2 * columns or not t[-1] > t[0]:
+        return t, y
+    cuts = np.searchsorted(t, np.linspace(t[0], t[-1], columns + 1)[1:-1])
+    starts = np.unique(np.concatenate(([0], cuts)))
+    column = np.zeros(n, dtype=np.intp)
+    column[starts[1:]] = 1
+    np.cumsum(column, out=column)
+    keep = np.isnan(y)
+    keep[[0, -1]] = True
+    for extreme in (np.fmin.reduceat(y, starts), np.fmax.reduceat(y, starts)):
+        hits = np.flatnonzero(y == extreme[column])
+        keep[hits[np.r_[True, column[hits[1:]] != column[hits[:-1]]]]] = True
+    return t[keep], y[keep]
+
+
+def plot_line(ax: Axes, t: np.ndarray, y: np.ndarray, **style: Any) -> None:
+    """Draw ``y(t)`` on ``ax`` from its :func:`envelope` (keyword arguments: the line's style)."""
+    ax.plot(*envelope(t, y), **style)
+
+
 def _joint_labels(nv: int, joint_names: Sequence[str] | None) -> list[str]:
     if joint_names is None:
         return [f"joint {j + 1}" for j in range(nv)]
@@ -155,6 +210,7 @@ def _units(nv: int, units: str | Sequence[str]) -> list[str]:
 
 
 def _xlim(ax: Axes, result: SimulationResult, xlim: tuple[float, float] | None) -> None:
+    """The time range of ``ax`` and of the axes sharing its time axis (set once: each call sets all)."""
     if xlim is None:
         horizon = float(result.config.get("horizon", result.t[-1] if len(result.t) else 1.0))
         xlim = (0.0, horizon)
@@ -201,11 +257,15 @@ def tracking_figure(
     letters = "abcdefghijklmnopqrstuvwxyz"
     for j in range(nv):
         ax_r, ax_e = axes[j]
-        ax_r.plot(t, result.qd[:, j], color="0.6", linestyle=":", linewidth=1.2, label="$q_d$ (command)")
-        ax_r.plot(t, result.qm[:, j], color="tab:blue", linewidth=1.5, label="$q_m$ (reference model)")
-        ax_r.plot(t, result.q[:, j], color="tab:orange", linestyle="--", linewidth=1.3, label="$q$ (joint)")
+        plot_line(
+            ax_r, t, result.qd[:, j], color="0.6", linestyle=":", linewidth=1.2, label="$q_d$ (command)"
+        )
+        plot_line(ax_r, t, result.qm[:, j], color="tab:blue", linewidth=1.5, label="$q_m$ (reference model)")
+        plot_line(
+            ax_r, t, result.q[:, j], color="tab:orange", linestyle="--", linewidth=1.3, label="$q$ (joint)"
+        )
         ax_r.set_ylabel(f"{names[j]} position [{unit[j]}]")
-        ax_e.plot(t, result.e[:, j], color="tab:red", linewidth=1.0, label="$e = q_m - q$")
+        plot_line(ax_e, t, result.e[:, j], color="tab:red", linewidth=1.0, label="$e = q_m - q$")
         ax_e.axhline(0.0, color="0.7", linewidth=0.8)
         ax_e.set_ylabel(f"{names[j]} error [{unit[j]}]")
         for k, (ax, what) in enumerate(((ax_r, "tracking response"), (ax_e, "tracking error"))):
@@ -213,12 +273,12 @@ def tracking_figure(
             ax.set_title(f"({letter}) {what} at {names[j]}", **_TITLE)
             ax.grid(True, alpha=0.3)
             mark_events(ax, result, label=(j == 0))
-            _xlim(ax, result, xlim)
         if j == 0:
             ax_r.legend(loc="lower left", fontsize=8, framealpha=0.85)
             ax_e.legend(loc="lower left", fontsize=8, framealpha=0.85)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
+    _xlim(axes[0, 0], result, xlim)
     fig.suptitle(run_title(result, title), fontsize=11)
     return fig
 
@@ -298,7 +358,8 @@ def diagnostics_figure(
             s = np.asarray(logs[panel]).reshape(len(t), -1)
             sym = "S" if panel == "S" else "y"
             for j in range(s.shape[1]):
-                ax.plot(t, s[:, j], linewidth=0.9, color=colors[j % len(colors)], label=f"${sym}$ {names[j]}")
+                color = colors[j % len(colors)]
+                plot_line(ax, t, s[:, j], linewidth=0.9, color=color, label=f"${sym}$ {names[j]}")
             ax.axhline(0.0, color="0.7", linewidth=0.8)
             if panel == "S":
                 ax.set_ylabel("S [rad/s]")
@@ -308,13 +369,13 @@ def diagnostics_figure(
                 same = ", colours as S" if "S" in drawn else ""
                 ax.set_title(f"NN output y = W Q(V e) per joint{same} (Eq. 10)", **_TITLE)
         elif panel == "eps":
-            ax.plot(t, np.ravel(logs["eps"]), color="tab:purple", linewidth=1.3, label="eps")
+            plot_line(ax, t, np.ravel(logs["eps"]), color="tab:purple", linewidth=1.3, label="eps")
             ax.set_ylabel("eps [rad/s^2]")
             ax.set_title("adaptive bound of the robust term, eps' = eta5 ||S||_1  (Eq. 22)", **_TITLE)
         elif panel == "norms":
             for i, k in enumerate(norms):
                 color = colors[i % len(colors)]
-                ax.plot(t, np.ravel(logs[k]), linewidth=1.1, color=color, label=f"||{k[5:]}||")
+                plot_line(ax, t, np.ravel(logs[k]), linewidth=1.1, color=color, label=f"||{k[5:]}||")
             ax.set_ylabel("norm [-]")
             ax.set_title("NN parameter norms (Eqs. 17-20)", **_TITLE)
         else:
@@ -323,8 +384,9 @@ def diagnostics_figure(
             ax.set_title(f"applied torque at {names[j]}", **_TITLE)
         # eps is one line its title names; the NN output has the colours of S per joint
         legend = panel not in ("eps", "nn") or "S" not in drawn and panel == "nn"
-        _finish(ax, result, label=ax is axes[0, 0], xlim=xlim, legend=legend)
+        _finish(ax, result, label=ax is axes[0, 0], legend=legend)
     axes[-1, 0].set_xlabel("time [s]")
+    _xlim(axes[0, 0], result, xlim)
     fig.suptitle("Diagnostics: " + run_title(result, title), fontsize=11)
     return fig
 
@@ -336,15 +398,12 @@ def _samples(result: SimulationResult, smooth: float) -> int:
     return int(round(smooth / ts)) if smooth > 0 else 0
 
 
-def _finish(
-    ax: Axes, result: SimulationResult, label: bool, xlim: tuple[float, float] | None, legend: bool = True
-) -> None:
-    """Grid, legend, the events, the time range of one panel."""
+def _finish(ax: Axes, result: SimulationResult, label: bool, legend: bool = True) -> None:
+    """Grid, legend and the events of one panel."""
     ax.grid(True, alpha=0.3)
     if legend:
         ax.legend(loc="upper right", fontsize=8, framealpha=0.85, ncol=4)
     mark_events(ax, result, label=label)
-    _xlim(ax, result, xlim)
 
 
 def torque_panel(
@@ -359,10 +418,10 @@ def torque_panel(
 ) -> None:
     """Joint ``j``'s applied torque (light) and its moving average over ``n_avg`` samples (dark)."""
     tau = result.tau[:, j]
-    ax.plot(result.t, tau, linewidth=0.5, color=color, alpha=0.45, label=f"tau {name}")
+    plot_line(ax, result.t, tau, linewidth=0.5, color=color, alpha=0.45, label=f"tau {name}")
     if n_avg > 1:
         mean = moving_average(tau, n_avg)
-        ax.plot(result.t, mean, linewidth=1.3, color="black", label=f"mean over {1e3 * smooth:g} ms")
+        plot_line(ax, result.t, mean, linewidth=1.3, color="black", label=f"mean over {1e3 * smooth:g} ms")
     ax.set_ylabel(ylabel or f"torque {name} [N m]")
 
 
@@ -420,14 +479,49 @@ def torque_figure(
             ax.axhline(-lim[j], **_LIMIT_STYLE)
             text += f" = {chat[j] / lim[j]:.3g} of the limit"
         ax.set_title(text, **_TITLE)
-        _finish(ax, result, label=j == 0, xlim=xlim, legend=j == 0)
+        _finish(ax, result, label=j == 0, legend=j == 0)
     axes[-1].set_xlabel("time [s]")
+    _xlim(axes[0], result, xlim)
     worst = worst_share(chat, lim) if np.all(np.isfinite(lim)) else None
     head = "Torque: " + run_title(result, title)
     if worst is not None:
         head += f"\nchattering of the worst joint: {worst:.3g} of its limit per sample"
     fig.suptitle(head, fontsize=11)
     return fig
+
+
+class _InView(MaxNLocator):
+    """:class:`~matplotlib.ticker.MaxNLocator`'s ticks inside the view only.
+
+    Matplotlib builds a tick (two lines, a grid line, two labels) for every location
+    its locator gives, drawn or not; the plain locator gives one beyond each end.
+    """
+
+    def __call__(self) -> Any:
+        lo, hi = sorted(self.axis.get_view_interval()) if self.axis else (-np.inf, np.inf)
+        pad = 1e-9 * (hi - lo)
+        return [x for x in super().__call__() if lo - pad <= x <= hi + pad]
+
+
+def _grid_without_ticks(ax: Axes) -> None:
+    """An inner row of a shared time axis (no tick labels): its x grid as one collection, no ticks."""
+    lo, hi = sorted(ax.get_xlim())
+    locs = [x for x in ax.xaxis.get_majorticklocs() if lo <= x <= hi]
+    grid = ax.xaxis.majorTicks[0].gridline
+    ax.xaxis.major = Ticker()  # its own: the shared one locates the bottom row's ticks
+    ax.xaxis.set_major_locator(NullLocator())
+    ax.xaxis.set_major_formatter(NullFormatter())
+    if grid.get_visible():
+        lines = LineCollection(
+            [[(x, 0.0), (x, 1.0)] for x in locs],
+            transform=ax.get_xaxis_transform(),
+            colors=[grid.get_color()],
+            linewidths=grid.get_linewidth(),
+            linestyles=grid.get_linestyle(),
+            alpha=grid.get_alpha(),
+            zorder=ax.xaxis.get_zorder(),
+        )
+        ax.add_collection(lines, autolim=False)
 
 
 def fixed_layout(
@@ -438,7 +532,11 @@ def fixed_layout(
     Fits the figures of this module: the top margin makes room for the suptitle's
     lines, the column gap for a y label and its ticks, which are kept short and few
     (linear y axes show small and large numbers as a mantissa and a power of ten on
-    top, with at most 5 intervals).
+    top, with at most 5 intervals). It also spares matplotlib the tick objects no one
+    sees, a third of a figure's drawing: a y axis gets ticks inside its view only, and
+    the inner rows of a shared time axis (their tick labels hidden) draw their grid
+    lines without ticks, at the time axis's locations when this is called (so call it
+    last, before saving). The axis labels sit at fixed distances from their axes.
 
     Args:
         fig: A figure of this module.
@@ -470,25 +568,61 @@ def fixed_layout(
     for ax in axes:
         if isinstance(ax.yaxis.get_major_formatter(), ScalarFormatter):
             ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 4))
-            ax.yaxis.set_major_locator(MaxNLocator(nbins=5))  # fewer ticks to lay out and draw
+            ax.yaxis.set_major_locator(_InView(nbins=5))  # fewer ticks to lay out and draw
+        # the axis labels at fixed offsets [in]: else matplotlib measures, for each axes, the tick
+        # labels of every axes its labels align with
+        ax.yaxis.set_label_coords(-0.55 / axes_w, 0.5)  # right of the label: room for 5-digit ticks
+        ax.xaxis.set_label_coords(0.5, -0.28 / axes_h)  # top of the label, under the tick labels
+        shown = ax.xaxis.get_tick_params()
+        if not (shown.get("labelbottom", True) or shown.get("labeltop", False)):
+            _grid_without_ticks(ax)
     if lines:
         fig.suptitle(fig.get_suptitle(), y=1 - 0.15 / height, va="top", fontsize=11)
     return fig
+
+
+@contextmanager
+def drawing() -> Iterator[None]:
+    """Build and draw figures without the cyclic garbage collector (a tenth of their cost).
+
+    A figure is thousands of small objects (artists, transforms, callbacks) linked in
+    cycles; while they are made, Python's collector runs again and again over them and
+    over everything the process holds (a run's arrays, the robot's model). Inside this
+    block it is off (as it was, after), and the figures' garbage goes at its next run.
+    """
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
+def write_figure(fig: Figure, target: str | Path | IO[bytes], dpi: int = DPI, fmt: str = "png") -> None:
+    """Render a figure into a file or a binary stream as ``fmt`` (PNG by Agg, ``svg``, ``pdf``).
+
+    Glyphs are rendered unhinted (the fonts' hinting programs are a tenth of a figure's
+    drawing; at 100 dpi the text looks the same), a PNG at zlib level 1 (a quarter of
+    the time of the default 6, for ~5 % more bytes: the figures are flat colour).
+    """
+    options: dict[str, Any] = {"pil_kwargs": {"compress_level": 1}} if fmt == "png" else {}
+    with matplotlib.rc_context({"text.hinting": "no_hinting"}):
+        fig.savefig(target, dpi=dpi, format=fmt, **options)
 
 
 def save_figure(fig: Figure, path: Path | str, dpi: int = DPI, fmt: str = "png") -> Path:
     """Write a figure as PNG (Agg), or ``fmt`` (``svg``, ``pdf``), creating folders; return the path.
 
     The file appears whole or not at all (written beside it, then renamed), so an
-    interrupted run leaves no half-written figure.
+    interrupted run leaves no half-written figure. Drawn by :func:`write_figure`.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    # PNG: zlib level 1, a quarter of the time of the default 6 for ~5 % more bytes (plots are flat colour)
-    options: dict[str, Any] = {"pil_kwargs": {"compress_level": 1}} if fmt == "png" else {}
     part = path.with_name(path.name + ".part")
     try:
-        fig.savefig(part, dpi=dpi, format=fmt, **options)
+        with drawing():
+            write_figure(fig, part, dpi=dpi, fmt=fmt)
         part.replace(path)
     finally:
         part.unlink(missing_ok=True)

@@ -163,3 +163,27 @@ def test_png_is_a_real_image_of_the_right_size(tmp_path, smnn_result, kind):
     assert img.shape[:2] == (round(h_in * 50), round(w_in * 50))
     assert 0.05 < non_white_fraction(img) < 0.9
     assert img[..., :3].std() > 0.05
+
+
+def test_envelope_keeps_each_columns_extremes_and_the_spikes():
+    t = np.linspace(0.0, 600.0, 600_001)
+    y = np.sin(t)
+    y[123_457] = 50.0  # a spike of one sample
+    y[400_000] = np.nan  # a break in the line
+    te, ye = plots.envelope(t, y, columns=1000)
+    assert len(te) <= 2 * 1000 + 2 + 1
+    assert te[0] == t[0] and te[-1] == t[-1] and np.all(np.diff(te) > 0)  # in time order
+    assert 50.0 in ye and np.isnan(ye).sum() == 1
+    # every column of the envelope spans the same range as the samples in it
+    edges = np.linspace(0.0, 600.0, 1001)
+    col = np.minimum(np.searchsorted(edges, t, "right") - 1, 999)  # the last column holds t = 600
+    cole = np.minimum(np.searchsorted(edges, te, "right") - 1, 999)
+    for c in (0, 205, 666, 999):
+        assert np.nanmax(y[col == c]) == np.nanmax(ye[cole == c])
+        assert np.nanmin(y[col == c]) == np.nanmin(ye[cole == c])
+
+
+def test_envelope_returns_a_short_line_as_given():
+    t, y = np.linspace(0.0, 1.0, 2400), np.cos(np.arange(2400.0))
+    te, ye = plots.envelope(t, y, columns=1200)
+    assert te is t and ye is y

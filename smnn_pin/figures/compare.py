@@ -25,7 +25,7 @@ from matplotlib.figure import Figure
 
 from ..exceptions import ConfigurationError
 from ..metrics import pooled, worst_share
-from ..plots import event_lines, fixed_layout, save_figure
+from ..plots import drawing, event_lines, fixed_layout, plot_line, save_figure
 from .facts import RunFacts, gains_text, run_facts
 from .saved import SavedRun, load_run
 
@@ -216,7 +216,7 @@ def compare_figure(comp: Comparison, width: float = 12.0, panel_height: float = 
             res = run.result
             if j < res.nv:
                 err = np.abs(res.e[:, j])
-                ax.plot(res.t, np.where(err > 0, err, np.nan), linewidth=0.9, label=run.name)
+                plot_line(ax, res.t, np.where(err > 0, err, np.nan), linewidth=0.9, label=run.name)
         ax.set_yscale("log")
         ax.set_ylabel("|e| [rad]")
         ax.set_title(f"tracking error at {names[j]}", fontsize=10, y=1.0)
@@ -236,7 +236,8 @@ def write_comparison(comp: Comparison, out: str | Path) -> list[Path]:
     """Write ``compare.md`` (table and figure), ``compare.csv`` and ``compare.png`` into ``out``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    png = save_figure(fixed_layout(compare_figure(comp)), out / "compare.png")
+    with drawing():
+        png = save_figure(fixed_layout(compare_figure(comp)), out / "compare.png")
     md = out / "compare.md"
     md.write_text("# Runs compared\n\n" + table_markdown(comp) + f"\n![errors over time]({png.name})\n")
     csv_path = out / "compare.csv"

@@ -15,7 +15,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..loop import SimulationResult
-from ..plots import DPI, fixed_layout
+from ..plots import DPI, drawing, fixed_layout, write_figure
 from .facts import RunFacts, gains_text, run_facts
 from .run_figures import run_figures
 
@@ -71,7 +71,7 @@ def metrics_table(metrics: Mapping[str, Any], facts: RunFacts) -> str:
 
 def _png(fig: Any) -> str:
     buf = io.BytesIO()
-    fixed_layout(fig).savefig(buf, format="png", dpi=DPI)
+    write_figure(fixed_layout(fig), buf, dpi=DPI)
     return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
@@ -104,8 +104,9 @@ def report_html(result: SimulationResult, metrics: Mapping[str, Any], facts: Run
     ]
     if facts.note:
         parts.append(f"<p>note: {html.escape(facts.note)}</p>")
-    for name, fig in run_figures(result, facts).items():
-        parts.append(f"<h3>{name}</h3>")
-        parts.append(f'<img class="smnn-figure" alt="{name}" src="data:image/png;base64,{_png(fig)}">')
+    with drawing():
+        for name, fig in run_figures(result, facts).items():
+            parts.append(f"<h3>{name}</h3>")
+            parts.append(f'<img class="smnn-figure" alt="{name}" src="data:image/png;base64,{_png(fig)}">')
     parts.append("</section>")
     return "\n".join(parts) + "\n"

@@ -26,7 +26,15 @@ from matplotlib.figure import Figure
 from ..exceptions import ConfigurationError
 from ..loop import SimulationResult
 from ..metrics import window
-from ..plots import DPI, diagnostics_figure, fixed_layout, save_figure, torque_figure, tracking_figure
+from ..plots import (
+    DPI,
+    diagnostics_figure,
+    drawing,
+    fixed_layout,
+    save_figure,
+    torque_figure,
+    tracking_figure,
+)
 from ..robot import Robot
 from .facts import RunFacts, run_facts
 
@@ -136,9 +144,10 @@ def write_run_figures(
     """
     if fmt not in FORMATS:
         raise ConfigurationError(f'Unknown figure format "{fmt}": valid are {", ".join(FORMATS)}')
-    figs = run_figures(result, facts, time_window=time_window, robot=robot)
     paths = []
-    for name, fig in figs.items():
-        fixed_layout(fig)  # one drawing pass: the run's figures cost < 1 s
-        paths.append(save_figure(fig, Path(out) / f"{name}.{fmt}", dpi=dpi, fmt=fmt))
+    with drawing():
+        figs = run_figures(result, facts, time_window=time_window, robot=robot)
+        for name, fig in figs.items():
+            fixed_layout(fig)  # one drawing pass: the run's figures cost < 1 s
+            paths.append(save_figure(fig, Path(out) / f"{name}.{fmt}", dpi=dpi, fmt=fmt))
     return paths
