@@ -6,7 +6,9 @@ set and its time), on UR5 with ``smnn:practical`` at Ts = 1 ms:
 * ``smnn-pin run`` at a short and a long horizon: peak RSS (target: long <= 1.2 x short);
 * the same scenario through the in-memory path (``ControlLoop(scenario).run`` then
   ``save_result``) and through the streaming recorder (``ControlLoop(scenario, out=...)``)
-  at one horizon: wall time (target: streamed within 5 % of in-memory);
+  at one horizon, in pairs run in turn (in memory, streamed, in memory, ...) as the load of
+  a shared machine drifts: the wall-time ratio of each pair and their median (target:
+  streamed within 5 % of in-memory);
 * ``smnn-pin view --html`` of the short and the long record: peak RSS (target: the long
   one <= 1.5 x the short run's; the viewer's own cost, meshcat and the meshes, is already
   over that on the short record, so the ratio of the two views is printed too);
@@ -17,6 +19,7 @@ set and its time), on UR5 with ``smnn:practical`` at Ts = 1 ms:
 Prints the figures, the CPU and the load; asserts nothing.
 
     .venv/bin/python benchmarks/bench_memory.py [--short 10] [--long 600] [--wall-horizon 60]
+        [--pairs 3] [--only runs,views,wall,format]
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -78,8 +82,10 @@ def measure(argv: list[str]) -> tuple[float, float, float]:
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - start
     err = proc.stderr.read().decode() if proc.stderr else ""
-    if os.waitstatus_to_exitcode(status) not in (0, 1):
-        raise SystemExit(f"{' '.join(argv)} failed:\n{err}")
+    code = os.waitstatus_to_exitcode(status)
+    if code not in (0, 1):
+        how = f"signal {-code}" if code < 0 else f"exit {code}"
+        raise SystemExit(f"{' '.join(argv)} failed ({how}):\n{err}")
     return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0
 
 
@@ -102,23 +108,25 @@ def main() -> None:
     parser.add_argument(
         "--wall-horizon", type=float, default=60.0, help="horizon of the wall-time comparison [s]"
     )
+    parser.add_argument("--pairs", type=int, default=3, help="wall-time pairs (in memory, streamed)")
     parser.add_argument(
-        "--repeat", type=int, default=2, help="wall-time runs of each path (the best is kept)"
+        "--only", default="runs,views,wall,format", help="which figures, comma-separated (views need runs)"
     )
     args = parser.parse_args()
+    only = set(args.only.split(","))
     py = sys.executable
     cli = [py, "-m", "smnn_pin.cli"]
     print(f"CPU: {cpu_name()} ({os.cpu_count()} logical), load before: {os.getloadavg()}")
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         rows = []
-        for h in (args.short, args.long):
+        for h in (args.short, args.long) if "runs" in only else ():
             wall, cpu, rss = measure(
                 [*cli, "run", *FLAGS, "--horizon", f"{h:g}", "--out", str(out / f"run{h:g}")]
             )
             size = (out / f"run{h:g}" / "trajectory.npz").stat().st_size / 1e6
             rows.append((f"smnn-pin run, {h:g} s", wall, cpu, rss, f"{size:.1f} MB npz"))
-        for h in (args.short, args.long):
+        for h in (args.short, args.long) if "views" in only else ():
             html = out / f"view{h:g}.html"
             wall, cpu, rss = measure([*cli, "view", str(out / f"run{h:g}"), "--html", str(html)])
             rows.append(
@@ -130,30 +138,36 @@ def main() -> None:
                     f"{html.stat().st_size / 1e6:.1f} MB html",
                 )
             )
-        best: dict[str, float] = {}
-        for name, code in (("in memory", IN_MEMORY), ("streamed", STREAMED)):
-            for i in range(args.repeat):
+        ratios = []
+        for i in range(args.pairs if "wall" in only else 0):
+            pair = {}
+            for name, code in (("in memory", IN_MEMORY), ("streamed", STREAMED)):
                 wall, cpu, rss = measure([py, "-c", code, f"{args.wall_horizon:g}", str(out / f"{name}{i}")])
-                best[name] = min(best.get(name, float("inf")), wall)
-                rows.append((f"{name}, {args.wall_horizon:g} s (run {i + 1})", wall, cpu, rss, ""))
-        for name, code in (("recorder (.npy parts, write())", WRITE_PARTS), ("open_memmap", WRITE_MEMMAP)):
+                pair[name] = wall
+                rows.append((f"{name}, {args.wall_horizon:g} s (pair {i + 1})", wall, cpu, rss, ""))
+            ratios.append(pair["streamed"] / pair["in memory"])
+        formats = (("recorder (.npy parts, write())", WRITE_PARTS), ("open_memmap", WRITE_MEMMAP))
+        for name, code in formats if "format" in only else ():
             wall, cpu, rss = measure([py, "-c", code, str(out / name.split()[0])])
             rows.append((f"format: {name}, 288 MB", wall, cpu, rss, ""))
     print(f"{'what':44s} {'wall [s]':>9s} {'CPU [s]':>9s} {'peak RSS [MB]':>14s}")
     for what, wall, cpu, rss, note in rows:
         print(f"{what:44s} {wall:9.2f} {cpu:9.2f} {rss:14.1f}  {note}")
-    short_rss, long_rss, view_short, view_long = (row[3] for row in rows[:4])
-    print(f"peak RSS {args.long:g} s / {args.short:g} s run: {long_rss / short_rss:.2f} (target <= 1.2)")
-    print(
-        f"peak RSS view --html of {args.long:g} s / {args.short:g} s run: {view_long / short_rss:.2f}"
-        " (target <= 1.5)"
-    )
-    print(f"peak RSS view --html of {args.long:g} s / of {args.short:g} s: {view_long / view_short:.2f}")
-    ratio = best["streamed"] / best["in memory"]
-    print(
-        f"wall streamed / in memory at {args.wall_horizon:g} s (best of {args.repeat}): {ratio:.3f}"
-        " (target <= 1.05)"
-    )
+    if "runs" in only:
+        short_rss, long_rss = rows[0][3], rows[1][3]
+        print(f"peak RSS {args.long:g} s / {args.short:g} s run: {long_rss / short_rss:.2f} (target <= 1.2)")
+    if {"runs", "views"} <= only:
+        view_short, view_long = rows[2][3], rows[3][3]
+        print(
+            f"peak RSS view --html of {args.long:g} s / {args.short:g} s run: {view_long / short_rss:.2f}"
+            " (target <= 1.5)"
+        )
+        print(f"peak RSS view --html of {args.long:g} s / of {args.short:g} s: {view_long / view_short:.2f}")
+    if ratios:
+        print(
+            f"wall streamed / in memory at {args.wall_horizon:g} s, per pair "
+            f"{' '.join(f'{r:.3f}' for r in ratios)}: median {statistics.median(ratios):.3f} (target <= 1.05)"
+        )
     print(f"load after: {os.getloadavg()}")
 
 

@@ -359,11 +359,31 @@ def export_html(
         server.visualizer.set_animation(scene.animation(fps), play=True, repetitions=np.inf if loop else 1)
         page = server.visualizer.static_html()
     path.parent.mkdir(parents=True, exist_ok=True)
-    if report:
-        pane = f"<style>#meshcat-pane {{height: {REPORT_PANE_HEIGHT} !important; position: relative}}</style>"
-        page = page.replace("</head>", pane + "</head>", 1)
-    path.write_text(page.replace("</body>", _caption(result, scene.robot) + report + "</body>", 1))
+    pane = f"<style>#meshcat-pane {{height: {REPORT_PANE_HEIGHT} !important; position: relative}}</style>"
+    inserts = [("</head>", pane if report else ""), ("</body>", _caption(result, scene.robot) + report)]
+    _write_with(path, page, inserts)
     return path
+
+
+def _write_with(path: Path, page: str, inserts: list[tuple[str, str]], block: int = 1 << 20) -> None:
+    """Write ``page`` to ``path``, each (tag, text)'s text put before the tag's first occurrence.
+
+    The tags are looked for in order, each after the previous one (a missing tag or an
+    empty text inserts nothing). The page (the scene's megabytes of base64) is written from
+    the one string meshcat gave, ``block`` characters at a time, never copied whole.
+    """
+    with open(path, "w", encoding="utf-8") as out:
+        start = 0
+        for tag, text in inserts:
+            cut = page.find(tag, start)
+            if cut < 0 or not text:
+                continue
+            for k in range(start, cut, block):
+                out.write(page[k : min(k + block, cut)])
+            out.write(text)
+            start = cut
+        for k in range(start, len(page), block):
+            out.write(page[k : k + block])
 
 
 def _caption(result: SimulationResult, robot: Robot) -> str:
