@@ -104,6 +104,7 @@ bench: $(STAMP) $(SIM_STAMP)
 	$(BIN)/python benchmarks/bench_latency.py
 	$(BIN)/python benchmarks/bench_tune.py
 	$(BIN)/python benchmarks/bench_plots.py
+	$(BIN)/python benchmarks/bench_memory.py
 	$(BIN)/python benchmarks/bench_drive.py
 
 clean:

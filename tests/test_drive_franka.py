@@ -110,6 +110,39 @@ def test_tracks_the_sinusoid_with_both_enforcements(sim: FrankaSim, tmp_path: Pa
     assert not list(out.glob("trajectory.parts"))  # the streamed record was closed into trajectory.npz
 
 
+def test_a_users_csv_runs_after_a_move_from_where_the_arm_stands(sim: FrankaSim, tmp_path: Path) -> None:
+    """A user's joint trajectory file (``--reference`` CSV, two of the seven joints named): the drive
+    moves the arm from where franka-sim's arm stands to the file's first row, then tracks the file."""
+    # joint1 and joint4 of FR3 from 0.1 / -2.0 rad, slow sinusoids well inside their limits (the
+    # start posture franka-sim reports is elsewhere, so an approach move must come first)
+    t = np.linspace(0.0, 3.2, 129)
+    rows = np.column_stack([t, 0.1 + 0.2 * np.sin(np.pi * t / 2.0), -2.0 + 0.15 * (1.0 - np.cos(np.pi * t))])
+    csv = tmp_path / "motion.csv"
+    np.savetxt(csv, rows, delimiter=",", header="t,joint1,joint4", comments="", fmt="%.9f")
+    out = tmp_path / "out"
+    run = smnn_pin(*DRIVE, "--controller", "ct", "--reference", str(csv), "--horizon", "3", "--out", str(out))
+    assert run.returncode == 0, run.stdout + run.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    drive, interface = metrics["config"]["drive"], metrics["config"]["interface"]
+    assert drive["stop"] is None and interface["errors"] == ""
+    assert "aborted" not in sim_log(sim).lower()
+    assert drive["approach_s"] > 0.0  # the file does not start where the arm stands
+    result = load_trajectory(out)
+    names = list(metrics["config"]["model"]["joint_names"])
+    j1, j4 = names.index("joint1"), names.index("joint4")
+    # after the approach, the desired motion is the file's (a spline through its rows: at a row's
+    # time it is the row, to rounding); the joints the file does not name hold where the arm stood
+    k = int(np.searchsorted(result.t, drive["approach_s"] + 1.0 - 1e-9))
+    assert result.t[k] == pytest.approx(drive["approach_s"] + 1.0)
+    assert result.qm[k, j1] == pytest.approx(rows[40, 1], abs=1e-9)
+    assert result.qm[k, j4] == pytest.approx(rows[40, 2], abs=1e-9)
+    held = [j for j in range(7) if j not in (j1, j4)]
+    assert np.allclose(result.qm[-1, held], np.asarray(drive["start_posture"])[held], atol=1e-12)
+    max_error, _ = BOUNDS["ct"]
+    for phase in metrics["phases"]:
+        assert max(phase["max_abs_error"]) < max_error, phase
+
+
 def test_ctrl_c_finishes_the_motion_and_saves(sim: FrankaSim, tmp_path: Path) -> None:
     out = tmp_path / "out"
     proc = subprocess.Popen(
