@@ -29,6 +29,9 @@ class _Held:
     def trajectory(self, horizon, ts, substep):
         return self._trajectory
 
+    def segments(self, horizon, ts, substep):
+        yield self._trajectory
+
     def to_dict(self):
         return {"kind": "held", "q": self._trajectory.qm[0].tolist()}
 
@@ -74,3 +77,18 @@ def test_peak_is_the_inverse_dynamics_along_a_moving_reference(ur5):
     rows = [*range(0, 100, 10), 99]
     taus = [pin.rnea(ur5.model, ur5.data, ur5.coords_to_config(qm[k]), dqm[k], ddqm[k]) for k in rows]
     assert np.array_equal(peak, np.max(np.abs(taus), axis=0))
+
+
+def test_a_reference_checked_a_segment_at_a_time_gives_the_whole_ones_peak(ur5):
+    """A long run's check reads the reference in segments (bounded memory): the same rows, the same
+    RNEA, so the same peak, bit for bit, as the whole sampled trajectory (same process)."""
+    from smnn_pin.motion.demand import peak_demand_of_segments
+    from smnn_pin.references import paper_reference
+
+    reference = paper_reference(nv=ur5.nv)
+    horizon, ts, substep = 10.0, 1e-3, 1e-4  # 10001 samples: three segments of SEGMENT_ROWS (4096)
+    whole = peak_demand(ur5, reference.trajectory(horizon, ts, substep))
+    parts = list(reference.segments(horizon, ts, substep))  # their ends off the check's 10 ms stride
+    assert len(parts) == 3
+    assert np.array_equal(peak_demand_of_segments(ur5, parts, 10001, ts), whole)
+    assert np.all(whole > 0)

@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import json
 import warnings
+from collections.abc import Iterable
 
 import numpy as np
 import pinocchio as pin
 
+from ..checks import check_times
 from ..references import Reference, RefTrajectory
 from ..robot import Robot
 
@@ -38,15 +40,39 @@ def peak_demand(robot: Robot, trajectory: RefTrajectory, step: float = DEMAND_ST
             torque acts (the one at the horizon is never applied: the run ends there).
     """
     t = trajectory.t
-    acting = max(t.size - 1, 1)  # samples 0 .. N-2 hold their torque over a period
-    stride = max(int(round(step / (t[1] - t[0]))), 1) if t.size > 1 else 1
+    ts = float(t[1] - t[0]) if t.size > 1 else step
+    return peak_demand_of_segments(robot, [trajectory], t.size, ts, step)
+
+
+def peak_demand_of_segments(
+    robot: Robot, segments: Iterable[RefTrajectory], samples: int, ts: float, step: float = DEMAND_STEP
+) -> np.ndarray:
+    """:func:`peak_demand` of a reference given a segment at a time (memory bounded by a segment).
+
+    Args:
+        robot: The nominal robot.
+        segments: The reference's samples in order, joined the ``samples`` samples at t_k = k ts.
+        samples: How many samples the segments hold in all.
+        ts: The controller period [s].
+        step: As :func:`peak_demand`: the same rows are evaluated, so the peak is the same.
+    """
+    acting = max(samples - 1, 1)  # samples 0 .. N-2 hold their torque over a period
+    stride = max(int(round(step / ts)), 1) if samples > 1 else 1
     rows = sorted({*range(0, acting, stride), acting - 1})
     model, data = robot.model, robot.data
     peak = np.zeros(robot.nv)
-    for k in rows:
-        q = robot.coords_to_config(trajectory.qm[k])
-        tau = pin.rnea(model, data, q, trajectory.dqm[k], trajectory.ddqm[k])
-        peak = np.maximum(peak, np.abs(tau))
+    at, offset = 0, 0
+    for segment in segments:
+        end = offset + segment.t.size
+        while at < len(rows) and rows[at] < end:
+            k = rows[at] - offset
+            q = robot.coords_to_config(segment.qm[k])
+            tau = pin.rnea(model, data, q, segment.dqm[k], segment.ddqm[k])
+            peak = np.maximum(peak, np.abs(tau))
+            at += 1
+        offset = end
+        if at == len(rows):
+            break
     return peak
 
 
@@ -75,7 +101,7 @@ def warn_torque_demand(
 
     The same robot, reference and limit warn once per process (a sweep builds many members of
     one reference) and are evaluated once (:data:`_CHECKED`). ``trajectory``: the reference
-    already sampled at (horizon, ts, substep), else it is sampled here.
+    already sampled at (horizon, ts, substep), else it is sampled here a segment at a time.
 
     Returns:
         The warning's text, or None when the reference stays within every limit (or no limit).
@@ -89,9 +115,12 @@ def warn_torque_demand(
     )
     if key in _CHECKED:
         return _CHECKED[key]
-    if trajectory is None:
-        trajectory = reference.trajectory(horizon, ts, substep)
-    text = demand_warning(robot, peak_demand(robot, trajectory), np.asarray(limit, dtype=float))
+    if trajectory is None:  # sampled a segment at a time: a long horizon in bounded memory
+        samples = check_times(horizon, ts, substep)[0] + 1
+        peak = peak_demand_of_segments(robot, reference.segments(horizon, ts, substep), samples, ts)
+    else:
+        peak = peak_demand(robot, trajectory)
+    text = demand_warning(robot, peak, np.asarray(limit, dtype=float))
     _CHECKED[key] = text
     if text is not None:
         warnings.warn_explicit(
