@@ -9,10 +9,16 @@ value, so a number edited by hand in a page fails the test.
 
 Measuring a figure runs its command again (``python benchmarks/figures.py demo latency``),
 stores the new value with the machine and load of this run, rewrites the sentences that
-quote it and the page. Figures of a study (``measure`` null in the file) are recorded from
-the study's own run and are measured again by running that study.
+quote it and the page (``--out DIR`` keeps the commands' outputs, e.g. the tune's report).
+Figures of a study (``measure`` null in the file) are recorded from the study's own run:
+run the study, then store what it measured with the load it ran at, either by hand
+(``--set ID=VALUE --load L --load-after L2``: the suite time of a CI run, a study's wall
+time) or from its output folder (``--tune-study DIR``: ``experiments/tune_study.py``'s
+``study.json``, its tune times and, tuned on both cases, its ratios over CT).
 
-    .venv/bin/python benchmarks/figures.py [ID ...] [--list] [--page]
+    .venv/bin/python benchmarks/figures.py [ID ...] [--out DIR] [--list] [--page]
+    .venv/bin/python benchmarks/figures.py --set suite=612 --load 3.1 --load-after 4.0
+    .venv/bin/python benchmarks/figures.py --tune-study out/tune_study_both --load 3.1 --load-after 4.0
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import tomllib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -160,9 +167,42 @@ def measure_kernels(tmp: Path) -> dict[str, float]:
 
 
 def measure_tune(tmp: Path) -> dict[str, float]:
-    """The README's tune command (100 trials, UR5, horizon 4 s)."""
+    """The README's tune command (100 trials, UR5, horizon 4 s): its wall time, and the best
+    trial's and the defaults' objective from its ``gains.toml``."""
     argv = [*_cli(), "tune", "--robot", "ur5", "--controller", "smnn:practical", "--trials", "100"]
-    return {"tune_ur5": _timed([*argv, "--horizon", "4", "--out", str(tmp / "tune"), "--no-progress"], tmp)}
+    wall = _timed([*argv, "--horizon", "4", "--out", str(tmp / "tune"), "--no-progress"], tmp)
+    info = tomllib.loads((tmp / "tune" / "gains.toml").read_text(encoding="utf-8"))["tune"]
+    return {
+        "tune_ur5": wall,
+        "tune_ur5_best": info["objective"],
+        "tune_ur5_default": info["default_objective"],
+    }
+
+
+def measure_sweep(tmp: Path) -> dict[str, float]:
+    """``bench_batch.py``'s last figure: the 100-seed sweep of the paper's SMNN scenario (Case 2,
+    h = 0.1 ms, 10 s) on the local executor, and 100 times one of its runs' single-run loop."""
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as bench_batch.py sets it
+    from smnn_pin.batch import RobotCache
+    from smnn_pin.loop import simulate
+    from smnn_pin.scenario import Scenario
+    from smnn_pin.studies.sweep import Sweep, run_sweep
+
+    paper = Scenario(controller="smnn", case=2, horizon=10.0, substep=1e-4)
+    built = RobotCache().build(paper)
+    start = time.perf_counter()
+    simulate(
+        built.plant,
+        built.controller,
+        built.reference,
+        horizon=paper.horizon,
+        ts=paper.ts,
+        substep=paper.substep,
+    )
+    loops = 100 * (time.perf_counter() - start)
+    start = time.perf_counter()
+    run_sweep(Sweep(paper, {"seed": tuple(range(100))}), progress=False)
+    return {"sweep_100": time.perf_counter() - start, "sweep_100_loops": loops}
 
 
 def measure_latency(tmp: Path) -> dict[str, float]:
@@ -230,20 +270,54 @@ MEASURES: dict[str, Callable[[Path], dict[str, float]]] = {
     "suite": measure_suite,
     "kernels": measure_kernels,
     "tune": measure_tune,
+    "sweep": measure_sweep,
     "latency": measure_latency,
     "ratios": measure_ratios,
     "mujoco": measure_mujoco,
 }
 
 
+def tune_study(folder: Path) -> dict[str, float]:
+    """The figures of ``experiments/tune_study.py``'s ``study.json`` in ``folder``.
+
+    The six tunes' wall time (the sum of their ``tune_wall_s``) as ``tune_study_case2`` or
+    ``tune_study_both`` (by the cases the tunes saw); tuned on both cases, also the tuned
+    practical SMNN's worst ratio over CT on the seeds the tune did not see, per case on UR10
+    and xarm7, and CT's error on UR10 Case 1.
+    """
+    study = json.loads((folder / "study.json").read_text(encoding="utf-8"))
+    tunes = [e for entry in study.values() for k, e in entry.items() if k != "ct"]
+    cases = {tuple(e["tune_cases"]) for e in tunes}
+    if len(cases) != 1 or len(tunes) != 6:
+        raise SystemExit(
+            f"{folder}/study.json: expected six tunes on the same cases, found {len(tunes)} on {cases}"
+        )
+    seen = cases.pop()
+    out = {"tune_study_both" if seen == (1, 2) else "tune_study_case2": sum(e["tune_wall_s"] for e in tunes)}
+    if seen != (1, 2):
+        return out
+    for robot in ("ur10", "xarm7"):
+        ct, tuned = study[robot]["ct"]["eval"], study[robot]["smnn:practical"]["tuned"]
+        for case in (1, 2):
+            held_out = [k for k in ct if k.startswith(f"case{case}-") and not k.endswith("seed0")]
+            out[f"tuned_{robot}_c{case}"] = min(ct[k]["after"] / tuned[k]["after"] for k in held_out)
+    out["ur10_ct_lost"] = study["ur10"]["ct"]["eval"]["case1-seed0"]["after"]
+    return out
+
+
 def update(data: dict[str, Any], values: dict[str, float], before: dict[str, Any], load_after: float) -> None:
     """Store new values with their machine and rewrite the sentences that quote them."""
     date = datetime.date.today().isoformat()
     by_id = {f["id"]: f for f in data["figures"]}
+    unknown = sorted(set(values) - set(by_id))
+    if unknown:
+        raise SystemExit(f"no figure {unknown} in {DATA.name}; its figures: {', '.join(by_id)}")
     for key, value in values.items():
         f = by_id[key]
         old = [(q["file"], quote_text(f, q)) for q in f.get("quotes", [])]
         f["value"] = float(f"{value:.4g}")
+        f.pop("value_max", None)  # a measurement is one value, never the range of earlier ones
+        f.pop("range_sep", None)
         f["machine"] = {**before, "load_after": round(load_after, 1)}
         f["date"] = date
         for (file, old_text), q in zip(old, f.get("quotes", []), strict=True):
@@ -260,24 +334,71 @@ def main() -> None:
     p.add_argument("ids", nargs="*", help=f"measurements to run again: {', '.join(MEASURES)}")
     p.add_argument("--list", action="store_true", help="print the figures and exit")
     p.add_argument("--page", action="store_true", help="only rewrite docs/figures.md from docs/figures.json")
+    p.add_argument(
+        "--out",
+        type=Path,
+        help="keep the measured commands' outputs in this folder (default: a temporary one)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="ID=VALUE",
+        help="store a value measured elsewhere (with --load)",
+    )
+    p.add_argument(
+        "--tune-study",
+        type=Path,
+        metavar="DIR",
+        help="store the figures of tune_study.py's DIR/study.json (with --load)",
+    )
+    p.add_argument(
+        "--load", type=float, help="1-minute load average when the --set or --tune-study run started"
+    )
+    p.add_argument("--load-after", type=float, help="... and when it ended")
     args = p.parse_args()
     data = json.loads(DATA.read_text(encoding="utf-8"))
     if args.list:
         for f in data["figures"]:
-            print(f"{f['id']:<28} {display(f):>12}  {conditions(f)}")
+            print(f"{f['id']:<28} {f['measure'] or '(study)':<10} {display(f):>12}  {conditions(f)}")
         return
     unknown = [i for i in args.ids if i not in MEASURES]
     if unknown:
         p.error(f"unknown measurement {unknown}; choose from {', '.join(MEASURES)}")
+    given = recorded(p, args)
+    if given:
+        update(data, given, {**machine(), "load": args.load}, args.load_after)
+        DATA.write_text(json.dumps(data, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
     for name in args.ids:
         before = machine()
         with tempfile.TemporaryDirectory() as tmp:
-            values = MEASURES[name](Path(tmp))
+            folder = args.out or Path(tmp)
+            folder.mkdir(parents=True, exist_ok=True)
+            values = MEASURES[name](folder.resolve())
         update(data, values, before, os.getloadavg()[0])
         for key, value in values.items():
             print(f"{key}: {value:.4g} (load {before['load']:g} -> {os.getloadavg()[0]:.1f})")
         DATA.write_text(json.dumps(data, indent=1, ensure_ascii=False) + "\n", encoding="utf-8")
     PAGE.write_text(render_page(data), encoding="utf-8")
+
+
+def recorded(p: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, float]:
+    """The values given by --set and --tune-study (each needs --load and --load-after)."""
+    values: dict[str, float] = {}
+    for item in args.set:
+        key, _, text = item.partition("=")
+        try:
+            values[key] = float(text)
+        except ValueError:
+            p.error(f"--set {item!r}: expected ID=NUMBER")
+    if args.tune_study is not None:
+        values.update(tune_study(args.tune_study))
+    if values and (args.load is None or args.load_after is None):
+        p.error(
+            "--set and --tune-study need --load and --load-after "
+            "(the load average the run started and ended at)"
+        )
+    return values
 
 
 if __name__ == "__main__":

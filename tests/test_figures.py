@@ -90,3 +90,46 @@ def test_no_wall_time_outside_the_figures(page):
             if q["file"] == page:
                 text = text.replace(figures.quote_text(f, q), "")
     assert WALL_TIME.findall(text) == [], f"{page}: a timing not in docs/figures.json"
+
+
+def _tune_study(tmp_path, tune_cases):
+    """A study.json as experiments/tune_study.py writes it, with made-up errors."""
+    evals = {f"case{c}-seed{s}": {"after": 1.0} for c in (1, 2) for s in (0, 1, 2)}
+    study = {}
+    for k, robot in enumerate(("ur10", "xarm7", "panda")):
+        ct = {key: {"after": 2.0 + k + 0.5 * (key == "case1-seed0")} for key in evals}
+        tuned = {key: {"after": 1e-3 * (1 + int(key[-1]) + int(key[4]))} for key in evals}
+        entry = {"ct": {"eval": ct}}
+        for wall, controller in ((10.0, "smnn:practical"), (20.0, "slotine-li")):
+            entry[controller] = {"tune_cases": list(tune_cases), "tune_wall_s": wall, "tuned": tuned}
+        study[robot] = entry
+    (tmp_path / "study.json").write_text(json.dumps(study))
+    return tmp_path
+
+
+def test_a_tune_study_gives_its_figures(tmp_path):
+    """The six tunes' wall time, and tuned on both cases, the worst ratio over CT on the held-out seeds."""
+    assert figures.tune_study(_tune_study(tmp_path, (2,))) == {"tune_study_case2": 90.0}
+    out = figures.tune_study(_tune_study(tmp_path, (1, 2)))
+    # UR10 Case 1: CT 2.0 on seeds 1, 2 (2.5 on seed 0, which the tune saw), tuned 3e-3 and 4e-3
+    assert out["tune_study_both"] == 90.0
+    assert out["tuned_ur10_c1"] == pytest.approx(2.0 / 4e-3, rel=1e-12)
+    assert out["tuned_ur10_c2"] == pytest.approx(2.0 / 5e-3, rel=1e-12)
+    assert out["tuned_xarm7_c1"] == pytest.approx(3.0 / 4e-3, rel=1e-12)
+    assert out["tuned_xarm7_c2"] == pytest.approx(3.0 / 5e-3, rel=1e-12)
+    assert out["ur10_ct_lost"] == 2.5
+    assert set(out) <= {f["id"] for f in DATA["figures"]}
+
+
+def test_a_value_given_by_hand_needs_its_load():
+    """`--set ID=VALUE` (the suite time of a CI run) is refused without the load it ran at."""
+    import subprocess
+    import sys
+
+    argv = [sys.executable, str(ROOT / "benchmarks" / "figures.py"), "--set", "suite=600"]
+    proc = subprocess.run(argv, capture_output=True, text=True)
+    assert proc.returncode == 2 and "--set and --tune-study need --load and --load-after" in proc.stderr
+    proc = subprocess.run(
+        [*argv[:-1], "suite=ten", "--load", "1", "--load-after", "1"], capture_output=True, text=True
+    )
+    assert proc.returncode == 2 and "expected ID=NUMBER" in proc.stderr
