@@ -4,7 +4,7 @@ Runs the paper's scenario (payload at 2 s, disturbance at 6 s) for each controll
 prints RMS tracking error after the payload, RMS and peak torque, and chattering
 (mean |tau_k+1 - tau_k|). See docs/tutorials/choosing-a-controller.md.
 
-    python experiments/tutorial_controllers.py --case 2
+    python experiments/tutorial_controllers.py --case 2 --horizon 3
     python experiments/tutorial_controllers.py --robot ur5 --horizon 4
     python experiments/tutorial_controllers.py --torque-limit 250 --payload-mass 3
 """
@@ -23,9 +23,9 @@ def compare(robot: str, case: int, horizon: float, torque_limit: float | None, p
     """One row per controller: (name, RMS e after 2 s, RMS tau, peak tau, chattering), pooled over joints."""
     rows = []
     for name in CONTROLLERS:
+        limit = {} if torque_limit is None else {"torque_limit": torque_limit}  # default: the URDF's
         scenario = Scenario(
-            robot=robot, controller=name, case=case, horizon=horizon,
-            torque_limit=torque_limit, payload_mass=payload_mass,
+            robot=robot, controller=name, case=case, horizon=horizon, payload_mass=payload_mass, **limit
         )  # fmt: skip
         result = run(scenario)
         err = rms_error(result, 2.0, horizon, closed=True)
@@ -46,7 +46,10 @@ if __name__ == "__main__":
     p.add_argument("--robot", default="two_link_wai2003", help="robot name or URDF path")
     p.add_argument("--case", type=int, default=2, choices=[1, 2], help="1: no friction, 2: friction")
     p.add_argument("--horizon", type=float, default=10.0, help="final time [s] (> 2)")
-    p.add_argument("--torque-limit", type=float, default=None, help="plant torque limit [N m]")
+    p.add_argument(
+        "--torque-limit", type=float, default=None,
+        help="plant torque limit [N m] (default: the URDF's effort limits; the paper's arm: none)",
+    )  # fmt: skip
     p.add_argument("--payload-mass", type=float, default=None, help="payload at 2 s [kg]")
     args = p.parse_args()
     if not args.horizon > 2.0:
