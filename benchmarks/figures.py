@@ -280,28 +280,33 @@ MEASURES: dict[str, Callable[[Path], dict[str, float]]] = {
 def tune_study(folder: Path) -> dict[str, float]:
     """The figures of ``experiments/tune_study.py``'s ``study.json`` in ``folder``.
 
-    The six tunes' wall time (the sum of their ``tune_wall_s``) as ``tune_study_case2`` or
-    ``tune_study_both`` (by the cases the tunes saw); tuned on both cases, also the tuned
-    practical SMNN's worst ratio over CT on the seeds the tune did not see, per case on UR10
-    and xarm7, and CT's error on UR10 Case 1.
+    Once the six tunes are in, their wall time (the sum of their ``tune_wall_s``) as
+    ``tune_study_case2`` or ``tune_study_both`` (by the cases the tunes saw). Tuned on both
+    cases, also for UR10 and xarm7 as soon as the arm's practical SMNN is in: its worst ratio
+    over CT on the seeds the tune did not see, per case, and CT's error on UR10 Case 1.
     """
     study = json.loads((folder / "study.json").read_text(encoding="utf-8"))
     tunes = [e for entry in study.values() for k, e in entry.items() if k != "ct"]
     cases = {tuple(e["tune_cases"]) for e in tunes}
-    if len(cases) != 1 or len(tunes) != 6:
-        raise SystemExit(
-            f"{folder}/study.json: expected six tunes on the same cases, found {len(tunes)} on {cases}"
-        )
+    if len(cases) != 1:
+        raise SystemExit(f"{folder}/study.json: expected tunes on the same cases, found {cases or 'none'}")
     seen = cases.pop()
-    out = {"tune_study_both" if seen == (1, 2) else "tune_study_case2": sum(e["tune_wall_s"] for e in tunes)}
+    out = {}
+    if len(tunes) == 6:
+        out["tune_study_both" if seen == (1, 2) else "tune_study_case2"] = sum(
+            e["tune_wall_s"] for e in tunes
+        )
     if seen != (1, 2):
         return out
     for robot in ("ur10", "xarm7"):
+        if "smnn:practical" not in study.get(robot, {}):
+            continue
         ct, tuned = study[robot]["ct"]["eval"], study[robot]["smnn:practical"]["tuned"]
         for case in (1, 2):
             held_out = [k for k in ct if k.startswith(f"case{case}-") and not k.endswith("seed0")]
             out[f"tuned_{robot}_c{case}"] = min(ct[k]["after"] / tuned[k]["after"] for k in held_out)
-    out["ur10_ct_lost"] = study["ur10"]["ct"]["eval"]["case1-seed0"]["after"]
+        if robot == "ur10":
+            out["ur10_ct_lost"] = ct["case1-seed0"]["after"]
     return out
 
 

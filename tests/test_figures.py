@@ -119,6 +119,11 @@ def test_a_tune_study_gives_its_figures(tmp_path):
     assert out["tuned_xarm7_c2"] == pytest.approx(3.0 / 5e-3, rel=1e-12)
     assert out["ur10_ct_lost"] == 2.5
     assert set(out) <= {f["id"] for f in DATA["figures"]}
+    # a study still running: UR10's figures once its practical SMNN is in, no wall time yet
+    study = json.loads((tmp_path / "study.json").read_text())
+    del study["xarm7"], study["panda"]
+    (tmp_path / "study.json").write_text(json.dumps(study))
+    assert set(figures.tune_study(tmp_path)) == {"tuned_ur10_c1", "tuned_ur10_c2", "ur10_ct_lost"}
 
 
 def test_a_value_given_by_hand_needs_its_load():
