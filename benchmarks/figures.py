@@ -205,6 +205,22 @@ def measure_sweep(tmp: Path) -> dict[str, float]:
     return {"sweep_100": time.perf_counter() - start, "sweep_100_loops": loops}
 
 
+TUTORIALS = {
+    "own_urdf": "tutorial_own_urdf",
+    "own_motion": "tutorial_own_motion",
+    "own_loop": "tutorial_own_loop",
+}
+
+
+def measure_tutorials(tmp: Path) -> dict[str, float]:
+    """Wall time of each tutorial script as its page runs it (``--out`` into ``tmp``)."""
+    out = {}
+    for key, name in TUTORIALS.items():
+        script = ROOT / "experiments" / f"{name}.py"
+        out[f"tutorial_{key}"] = _timed([sys.executable, str(script), "--out", str(tmp / name)], tmp)
+    return out
+
+
 def measure_latency(tmp: Path) -> dict[str, float]:
     """bench_latency's median CPU time of ``ControlLoop.step`` on UR5 [us], every registered controller."""
     import numpy as np
@@ -271,6 +287,7 @@ MEASURES: dict[str, Callable[[Path], dict[str, float]]] = {
     "kernels": measure_kernels,
     "tune": measure_tune,
     "sweep": measure_sweep,
+    "tutorials": measure_tutorials,
     "latency": measure_latency,
     "ratios": measure_ratios,
     "mujoco": measure_mujoco,
