@@ -366,7 +366,7 @@ def main() -> None:
         action="append",
         default=[],
         metavar="ID=VALUE",
-        help="store a value measured elsewhere (with --load)",
+        help="store a value measured elsewhere, in the figure's unit (--list shows it); needs --load",
     )
     p.add_argument(
         "--tune-study",
