@@ -190,15 +190,12 @@ def measure_sweep(tmp: Path) -> dict[str, float]:
 
     paper = Scenario(controller="smnn", case=2, horizon=10.0, substep=1e-4)
     built = RobotCache().build(paper)
-    start = time.perf_counter()
-    simulate(
-        built.plant,
-        built.controller,
-        built.reference,
-        horizon=paper.horizon,
-        ts=paper.ts,
-        substep=paper.substep,
+    parts, timing = (
+        (built.plant, built.controller, built.reference),
+        {"horizon": paper.horizon, "ts": paper.ts},
     )
+    start = time.perf_counter()
+    simulate(*parts, substep=paper.substep, **timing)
     loops = 100 * (time.perf_counter() - start)
     start = time.perf_counter()
     run_sweep(Sweep(paper, {"seed": tuple(range(100))}), progress=False)
