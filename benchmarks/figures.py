@@ -63,7 +63,9 @@ def number(value: float, figure: dict[str, Any] | None = None) -> str:
     if figure.get("style") == "sci":
         mantissa, exponent = f"{value:.{digits - 1}e}".split("e")
         return f"{mantissa}e{int(exponent)}"
-    if value == int(value) or abs(value) >= 10**digits:
+    if abs(value) >= 10**digits:  # whole, with separators, still ``digits`` significant: 1,730
+        return f"{float(f'{value:.{digits}g}'):,.0f}"
+    if value == int(value):
         return f"{value:,.0f}"
     return f"{value:.{digits}g}"
 
@@ -334,7 +336,7 @@ def update(data: dict[str, Any], values: dict[str, float], before: dict[str, Any
     for key, value in values.items():
         f = by_id[key]
         old = [(q["file"], quote_text(f, q)) for q in f.get("quotes", [])]
-        f["value"] = float(f"{value:.4g}")
+        f["value"] = float(f"{value:.6g}")  # the pages round it once, to the figure's digits
         f.pop("value_max", None)  # a measurement is one value, never the range of earlier ones
         f.pop("range_sep", None)
         f["machine"] = {**before, "load_after": round(load_after, 1)}

@@ -138,3 +138,10 @@ def test_a_value_given_by_hand_needs_its_load():
         [*argv[:-1], "suite=ten", "--load", "1", "--load-after", "1"], capture_output=True, text=True
     )
     assert proc.returncode == 2 and "expected ID=NUMBER" in proc.stderr
+
+
+def test_a_number_is_rounded_once_to_its_digits():
+    """1727.6 reads 1,730 (three digits, whole, separated); 260.52 reads 261, not 260 via 260.5."""
+    assert figures.number(1727.6) == "1,730"
+    assert figures.number(260.52) == "261"
+    assert figures.number(4.663e-05, {"style": "sci", "digits": 2}) == "4.7e-5"
