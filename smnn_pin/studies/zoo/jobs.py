@@ -11,6 +11,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Iterable
 
+import numpy as np
+
 from ...assembly import build
 from ...batch import simulate_batch
 from ...control_loop import run
@@ -23,6 +25,7 @@ from .rows import table_row
 from .spec import (
     CONTROLLERS,
     FINE_SUBSTEP,
+    PRACTICAL_LAM,
     ZOO,
     ZOO_TS,
     ZooController,
@@ -97,11 +100,24 @@ class ZooJob:
         return f"runs/{self.robot.key}/case{self.case}/{self.controller.key}{on}"
 
 
+def practical_lam(job: ZooJob, substep: float) -> float:
+    """The lam of the practical SMNN on the job's robot, case, plant and torque limit (its rule's)."""
+    practical = replace(job, controller=zoo_controller("practical"))
+    lam = np.asarray(build(job_scenario(practical, substep), check_step=False).controller.config()["lam"])
+    return float(lam.max())
+
+
 def job_scenario(job: ZooJob, substep: float) -> Scenario:
-    """The scenario of a job (generic or paper rules by robot; see :mod:`smnn_pin.scenario`)."""
+    """The scenario of a job (generic or paper rules by robot; see :mod:`smnn_pin.scenario`).
+
+    The CT column at the practical SMNN's lam (:data:`~.spec.PRACTICAL_LAM`) gets the lam the
+    practical SMNN's rule gives on the same job (:func:`practical_lam`).
+    """
     options: dict[str, Any] = {}
     if job.controller.gains == "rule":
         options = rule_options(nominal_robot(job.robot))
+    if job.controller.gains == PRACTICAL_LAM:
+        options = {"lam": practical_lam(job, substep)}
     if job.controller.tuned:  # a gains.toml's gains, on top of the column's own options
         tuned = gains_to_options(job.controller.controller, dict(job.controller.tuned), options)
         options = {**options, **tuned}
@@ -156,7 +172,9 @@ def run_job(job: ZooJob, out: str | None) -> dict[str, Any]:
         "controller": job.controller.key,
         "label": job.controller.label,
         "registry_name": job.controller.controller,
-        "gains": job.controller.gains_label,
+        "gains": job.controller.gains_label
+        if job.controller.gains != PRACTICAL_LAM
+        else f"lam = {scenario.controller_options['lam']:.3g} (the practical SMNN's)",
         "kind": job.kind,
         "exact_model": job.exact_model,
         "substep": substep,
@@ -166,6 +184,8 @@ def run_job(job: ZooJob, out: str | None) -> dict[str, Any]:
         "torque_limit": job.torque_limit,
         "mujoco": dict(job.mujoco),
     }
+    if job.controller.gains == PRACTICAL_LAM:
+        row["lam"] = float(scenario.controller_options["lam"])
     if job.controller.source is not None:
         row["gains_file"] = job.controller.source
         row["controller_options"] = scenario.controller_options

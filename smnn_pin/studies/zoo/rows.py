@@ -1,4 +1,9 @@
-"""A zoo run's table numbers (:func:`table_row`) and the comparison with CT (:func:`compare_to_ct`)."""
+"""A zoo run's table numbers (:func:`table_row`) and the comparisons with CT (:func:`compare_to_ct`).
+
+Each row is compared with CT at the paper's lam = 12 (``vs_ct``, ``status``) and, when the zoo
+ran that column, with CT at the practical SMNN's lam (``vs_ct_lam``: the same bandwidth as the
+practical SMNN, the fair baseline).
+"""
 
 from __future__ import annotations
 
@@ -7,6 +12,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ...metrics import pooled, worst_share
+from .spec import CT_LAM
 
 __all__ = ["compare_to_ct", "pooled", "table_row"]
 
@@ -40,18 +46,30 @@ def table_row(metrics: dict[str, Any], effort_limit: Sequence[float]) -> dict[st
     }
 
 
+def _ratios_to(row: dict[str, Any], ref: dict[str, Any] | None) -> list[float | None]:
+    """ref_rms / rms per phase after the payload (None where either is missing or zero)."""
+    ratios: list[float | None] = []
+    for i in (i for i, (t0, _) in enumerate(row["phases"]) if t0 >= 2.0 - 1e-9):
+        mine = row["rms_error"][i]
+        base = None if ref is None or i >= len(ref["rms_error"]) else ref["rms_error"][i]
+        ratios.append(None if mine is None or base is None or mine == 0 else base / mine)
+    return ratios
+
+
 def compare_to_ct(rows: list[dict[str, Any]]) -> None:
-    """Add ``vs_ct`` (ct_rms / rms per phase after the payload) and ``status`` to each zoo row, in place."""
+    """Add ``vs_ct`` (ct_rms / rms per phase after the payload) and ``status`` to each zoo row, in place.
+
+    With the CT column at the practical SMNN's lam, every other row also gets ``vs_ct_lam`` (that
+    column's rms / rms per phase after the payload).
+    """
     ct = {(r["robot"], r["case"], r.get("plant")): r for r in rows if r["controller"] == "ct"}
+    fair = {(r["robot"], r["case"], r.get("plant")): r for r in rows if r["controller"] == CT_LAM}
     for row in rows:  # each plant's runs against CT on that plant
-        ref = ct.get((row["robot"], row["case"], row.get("plant")))
-        after = [i for i, (t0, _) in enumerate(row["phases"]) if t0 >= 2.0 - 1e-9]
-        ratios: list[float | None] = []
-        for i in after:
-            mine = row["rms_error"][i]
-            base = None if ref is None or i >= len(ref["rms_error"]) else ref["rms_error"][i]
-            ratios.append(None if mine is None or base is None or mine == 0 else base / mine)
+        where = (row["robot"], row["case"], row.get("plant"))
+        ratios = _ratios_to(row, ct.get(where))
         row["vs_ct"] = ratios
+        if where in fair and row["controller"] != CT_LAM:
+            row["vs_ct_lam"] = _ratios_to(row, fair[where])
         if row["diverged"]:
             row["status"] = f"diverged at {row['t_end']:.2f} s"
         elif row["controller"] == "ct":
@@ -63,13 +81,14 @@ def compare_to_ct(rows: list[dict[str, Any]]) -> None:
 
 
 #: The controllers a real arm can run that the practical SMNN is measured against (``vs_best``).
-FIELD = ("ct", "smc", "slotine-li")
+FIELD = ("ct", CT_LAM, "smc", "slotine-li")
 
 
 def compare_to_field(rows: list[dict[str, Any]], key: str = "practical") -> None:
     """Add ``vs_best`` to each ``key`` row, in place: per phase after the payload, best / its RMS error.
 
-    The best is the smallest RMS error of :data:`FIELD` on the same robot, case and plant, among
+    The best is the smallest RMS error of :data:`FIELD` (CT at both lams, SMC, Slotine-Li) on the
+    same robot, case and plant, among
     the runs that did not diverge; > 1: the row beats the best of them.
     """
     field: dict[tuple[Any, ...], list[dict[str, Any]]] = {}

@@ -97,11 +97,17 @@ class ZooController:
 
 #: Gains label of the practical SMNN's column: the preset with the URDF's effort limits.
 PRESET_URDF_LIMIT = "URDF rule"
+#: Gains label of the CT column at the practical SMNN's lam (the fair CT: the same bandwidth).
+PRACTICAL_LAM = "lam = the practical SMNN's"
+#: Key of that column.
+CT_LAM = "ct-lam"
 
-#: Computed torque, the field's baselines (sliding mode, Slotine-Li, their defaults); the SMNN
-#: and the NN alone with the paper's gains; both with the rule.
+#: Computed torque at the paper's lam and at the practical SMNN's, the field's baselines (sliding
+#: mode, Slotine-Li, their defaults); the SMNN and the NN alone with the paper's gains; both with
+#: the rule; the practical SMNN.
 CONTROLLERS: tuple[ZooController, ...] = (
     ZooController("ct", "ct", "lam = 12"),
+    ZooController(CT_LAM, "ct", PRACTICAL_LAM),
     ZooController("smc", "smc", "kappa = 20, phi = 0.5"),
     ZooController("slotine-li", "slotine-li", "gamma = 10 (inertial), normalised (nu = 100, 30)"),
     ZooController("smnn", "smnn", "paper"),

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 from ..digits import CHAOTIC_DIGITS, CHAOTIC_NOTE, ZOO_NOTE, ZOO_SENSITIVE_CONTROLLERS, is_chaotic, sig
-from .spec import CONTROLLERS, FINE_SUBSTEP, GAINS_SUFFIX
+from .spec import CONTROLLERS, CT_LAM, FINE_SUBSTEP, GAINS_SUFFIX
 
 #: Column key -> registry name (``smnn-rule`` -> ``smnn:weighted``).
 _REGISTRY_NAMES = {c.key: c.controller for c in CONTROLLERS}
@@ -70,7 +70,7 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
         ["robot", "case", "controller", "gains", "h [ms]"]
         + [f"RMS e {_phase_label(p, i == len(phases) - 1)}" for i, p in enumerate(phases)]
         + ["max abs e", "RMS tau/limit", "peak tau/limit", "chatter/limit", "eps(T)", "wall [s]", "diverged"]
-        + ["CT rms / rms after 2 s", "status"]
+        + ["CT (lam 12) rms / rms after 2 s", "CT (practical lam) rms / rms after 2 s", "status"]
     )
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     names = _registry_names(rows)
@@ -90,6 +90,7 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
                 f"{r['wall_time_s']:.2f}",
                 f"yes ({r['t_end']:.2f} s)" if r["diverged"] else "no",
                 "" if r["controller"] == "ct" else _ratios(r.get("vs_ct", []), ch),
+                _ratios(r["vs_ct_lam"], ch) if r.get("vs_ct_lam") else "",
                 r.get("status", ""),
             ]
         )
@@ -110,7 +111,7 @@ def format_summary_table(rows: Sequence[dict[str, Any]], keys: Sequence[str] = D
     for key in keys:
         label = labels.get(key, key)
         head += [f"{label}: RMS e after 2 s", f"{label}: RMS tau/limit"] + (
-            [] if key == "ct" else [f"{label}: vs CT"]
+            [] if key == "ct" else [f"{label}: vs CT (lam 12)"]
         )
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for robot, case in pairs:
@@ -136,6 +137,7 @@ def format_summary_table(rows: Sequence[dict[str, Any]], keys: Sequence[str] = D
 #: Row labels of :func:`format_field_table`, in its order (zoo column key -> label).
 FIELD_LABELS = {
     "ct": "CT",
+    CT_LAM: "CT (practical lam)",
     "smc": "SMC",
     "slotine-li": "Slotine-Li",
     "smnn": "SMNN (paper)",
@@ -149,9 +151,10 @@ def format_field_table(rows: Sequence[dict[str, Any]]) -> str:
 
     RMS error pooled over joints after 2 s, RMS / peak torque and chatter over the URDF
     limit, the robustness (relative change of the RMS error after 2 s under a 1e-9 change of
-    the payload mass, :mod:`smnn_pin.batch.robustness`), the verdict against CT and, on the
-    practical SMNN's rows, its ratio to the best of CT, SMC and Slotine-Li per phase ("vs
-    best": > 1 beats them all); chaotic columns with 2 significant digits. A gains file's
+    the payload mass, :mod:`smnn_pin.batch.robustness`), the verdict against CT at lam = 12, the
+    ratio to CT at the practical SMNN's lam (the CT row's lam in its label) and, on the practical
+    SMNN's rows, its ratio to the best of CT (both lams), SMC and Slotine-Li per phase ("vs best":
+    > 1 beats them all); chaotic columns with 2 significant digits. A gains file's
     column (``smnn-pin zoo --gains``) comes last, with its ratio to the best as well.
     """
     by = {(_robot_label(r), r["case"], r["controller"]): r for r in rows}
@@ -160,8 +163,9 @@ def format_field_table(rows: Sequence[dict[str, Any]]) -> str:
     pairs = list(dict.fromkeys((_robot_label(r), r["case"]) for r in rows))
     lines = [
         "| robot | case | controller | RMS e [2,6) / [6,10] (rad) | RMS tau / limit | peak tau / limit | "
-        "chatter / limit | robustness | status | vs best of CT, SMC, Slotine-Li |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "chatter / limit | robustness | status (vs CT at lam 12) | vs CT at the practical SMNN's lam "
+        "| vs best of CT (both lams), SMC, Slotine-Li |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for robot, case in pairs:
         for key, label in field_labels.items():
@@ -173,6 +177,8 @@ def format_field_table(rows: Sequence[dict[str, Any]]) -> str:
             status = r.get("status", "")
             if status in ("beats CT", "loses to CT"):
                 status += f" ({_ratios(r.get('vs_ct', []), ch)})"
+            if key == CT_LAM and r.get("lam") is not None:
+                label = f"CT (lam {r['lam']:.3g}, the practical SMNN's)"
             cells = [
                 robot,
                 str(case),
@@ -183,6 +189,7 @@ def format_field_table(rows: Sequence[dict[str, Any]]) -> str:
                 _num(r["chattering_ratio"], ".2g"),
                 _num(r.get("robustness"), ".1e"),
                 status,
+                _ratios(r["vs_ct_lam"], ch) if r.get("vs_ct_lam") else "",
                 _ratios(r["vs_best"], ch) if r.get("vs_best") else "",
             ]
             lines.append("| " + " | ".join(cells) + " |")
