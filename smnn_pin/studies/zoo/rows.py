@@ -81,13 +81,13 @@ def compare_to_ct(rows: list[dict[str, Any]]) -> None:
 
 
 #: The controllers a real arm can run that the practical SMNN is measured against (``vs_best``).
-FIELD = ("ct", CT_LAM, "smc", "slotine-li")
+FIELD = ("ct", "smc", "slotine-li")
 
 
 def compare_to_field(rows: list[dict[str, Any]], key: str = "practical") -> None:
     """Add ``vs_best`` to each ``key`` row, in place: per phase after the payload, best / its RMS error.
 
-    The best is the smallest RMS error of :data:`FIELD` (CT at both lams, SMC, Slotine-Li) on the
+    The best is the smallest RMS error of :data:`FIELD` (their defaults: CT at lam = 12) on the
     same robot, case and plant, among
     the runs that did not diverge; > 1: the row beats the best of them.
     """

@@ -153,7 +153,7 @@ def format_field_table(rows: Sequence[dict[str, Any]]) -> str:
     limit, the robustness (relative change of the RMS error after 2 s under a 1e-9 change of
     the payload mass, :mod:`smnn_pin.batch.robustness`), the verdict against CT at lam = 12, the
     ratio to CT at the practical SMNN's lam (the CT row's lam in its label) and, on the practical
-    SMNN's rows, its ratio to the best of CT (both lams), SMC and Slotine-Li per phase ("vs best":
+    SMNN's rows, its ratio to the best of CT (lam = 12), SMC and Slotine-Li per phase ("vs best":
     > 1 beats them all); chaotic columns with 2 significant digits. A gains file's
     column (``smnn-pin zoo --gains``) comes last, with its ratio to the best as well.
     """
@@ -164,7 +164,7 @@ def format_field_table(rows: Sequence[dict[str, Any]]) -> str:
     lines = [
         "| robot | case | controller | RMS e [2,6) / [6,10] (rad) | RMS tau / limit | peak tau / limit | "
         "chatter / limit | robustness | status (vs CT at lam 12) | vs CT at the practical SMNN's lam "
-        "| vs best of CT (both lams), SMC, Slotine-Li |",
+        "| vs best of CT (lam 12), SMC, Slotine-Li |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for robot, case in pairs:
