@@ -31,6 +31,9 @@ TS = 1e-3
 OPTIONS = {
     # the preset on UR5 with a low limit: scaling, fallback, bumpless tracking
     "preset": ("ur5", "smnn:practical", dict(torque_limit=8.0, seed=3)),
+    # the preset with a torque rate limit it knows (franka-fci's 1000 N m/s): the slew after the
+    # compiled law, its anti-windup in the compiled law's state
+    "rate": ("ur5", "smnn:practical", dict(torque_limit=8.0, torque_rate_limit=1000.0, seed=9)),
     # a fixed layer, leaky dead-zone law, one bound, identity map, width guard, no anti-windup
     "fixed": (
         "ur5",
@@ -111,7 +114,8 @@ def test_the_compiled_law_is_the_numpy_law(case):
     cond = 1.0  # the bumpless tracking solves with the mass matrix: its conditioning amplifies
     if getattr(fast, "bumpless", False):
         cond = max(np.linalg.cond(fast.dynamics.mass_matrix(q[i : i + 1])[0]) for i in range(0, N, 50))
-    seen = {"fallback": 0, "scaled": 0, "clamped": 0, "compiled": 0}
+    seen = {"fallback": 0, "scaled": 0, "clamped": 0, "compiled": 0, "slewed": 0}
+    previous = None
     for i in range(N):
         qi, vi = q[i : i + 1], v[i : i + 1]
         tau_f = fast.compute(t[i], qi, vi, refs[i])
@@ -135,11 +139,18 @@ def test_the_compiled_law_is_the_numpy_law(case):
         seen["fallback"] += int(logs_s.get("fallback", [0])[0])
         seen["scaled"] += bool(logs_s.get("scale", [1])[0] < 1)
         seen["clamped"] += int(logs_s["s_clamped"][0])
+        if previous is not None and "torque_rate_limit" in options:  # a step at the limit: slewed
+            seen["slewed"] += bool(
+                np.any(np.abs(tau_s - previous) >= options["torque_rate_limit"] * TS * (1 - 1e-9))
+            )
+        previous = tau_s
     assert seen["compiled"] >= N - 2  # all but the first and the repeated sample
     if case == "preset":
         assert seen["fallback"] > 10 and seen["scaled"] > 10  # the branches ran
     if case == "fixed":
         assert seen["scaled"] > 10 and seen["clamped"] > 0
+    if case == "rate":  # slewed samples, and adaptation frozen by them (equal counts asserted above)
+        assert seen["slewed"] > 10 and int(np.max(slow.frozen_samples)) > 0
 
 
 class Tweaked(PracticalSMNN):

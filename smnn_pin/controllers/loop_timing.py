@@ -143,3 +143,12 @@ def slew(tau: np.ndarray, last: np.ndarray | None, step: np.ndarray) -> tuple[np
     if not over.any():
         return tau, np.zeros(len(tau), dtype=bool)
     return last + np.clip(change, -step, step), over.any(axis=1)
+
+
+def slew_frozen(
+    tau: np.ndarray, last: np.ndarray | None, step: np.ndarray, frozen: np.ndarray, anti_windup: np.ndarray
+) -> np.ndarray:
+    """:func:`slew`'s torque; the slewed members' laws frozen: ``frozen |= anti_windup & slewed`` in place."""
+    tau, slewed = slew(tau, last, step)
+    np.logical_or(frozen, anti_windup & slewed, out=frozen)
+    return tau

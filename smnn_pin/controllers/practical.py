@@ -87,7 +87,7 @@ from ..references import RefSample
 from ..robot import Robot
 from ..sensors import LowPass
 from .computed_torque import computed_torque
-from .loop_timing import back_integral, held_start_integral, slew
+from .loop_timing import back_integral, held_start_integral, slew_frozen
 from .options import per_joint, positive
 from .practical_rule import PRESETS, practical_rule, robust_bounds  # noqa: F401  (their old import path)
 from .smnn import SMNN
@@ -287,16 +287,10 @@ class PracticalSMNN(SMNN):
     def stack_key(self) -> tuple[Any, ...]:
         """SMNN's key plus which options are on (their values may differ between members)."""
         return (
-            *super().stack_key(),
-            self.boundary,
-            self.eps_law,
-            self._limit is None,
-            self.velocity_cutoff is None,
-            self.fallback_s is None,
-            self._eps_cap is None,
-            self._fb_s.ndim,
+            *super().stack_key(), self.boundary, self.eps_law, self._limit is None,
+            self.velocity_cutoff is None, self.fallback_s is None, self._eps_cap is None, self._fb_s.ndim,
             self._rate is None,
-        )
+        )  # fmt: skip
 
     def reset(self) -> None:
         """As :meth:`SMNN.reset`, plus: not saturated, filter at rest."""
@@ -385,6 +379,20 @@ class PracticalSMNN(SMNN):
         scale[over] = 1.0 / ratio[over]
         return tau, scale
 
+    def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: RefSample) -> np.ndarray:
+        """As :meth:`SMNN.compute`; with a rate limit, the compiled law's torque is slewed here.
+
+        The compiled law ends where the numpy law's slew begins (after the fallback), so the
+        slew and its anti-windup (the slewed members' adaptation frozen for the next sample,
+        written into the compiled law's own state) follow it as they follow the numpy law.
+        """
+        t_prev = self._t_prev
+        tau = super().compute(t, q, v, ref)
+        if self._rate is not None and self._fast is not None and t_prev is not None and t > t_prev:
+            step = self._rate * (t - t_prev)
+            tau = self._tau_last = slew_frozen(tau, self._tau_last, step, self._frozen, self._aw)
+        return tau
+
     def _compute(
         self, t: float, dt: float, q: np.ndarray, v: np.ndarray, ref: RefSample, first: bool
     ) -> np.ndarray:
@@ -414,9 +422,7 @@ class PracticalSMNN(SMNN):
         if self.fallback_s is not None:
             tau = self.saturation_fallback(t, q, v, ref, e, de, tau)
         if self._rate is not None:  # a rate limit it knows: it sends what the arm will get
-            tau, slewed = slew(tau, self._tau_last, self._rate * dt)
-            self._frozen = self._frozen | (self._aw & slewed)
-            self._tau_last = tau
+            tau = self._tau_last = slew_frozen(tau, self._tau_last, self._rate * dt, self._frozen, self._aw)
         return tau
 
     def _start_held(self, q: np.ndarray, e: np.ndarray, de: np.ndarray) -> np.ndarray:
@@ -443,10 +449,10 @@ class PracticalSMNN(SMNN):
     def compiled_law(self) -> tuple[list[str], dict[str, Any]] | None:
         """SMNN's flags and numbers plus every practical option's (:mod:`~.compiled_law`).
 
-        None with a torque rate limit (its slew is not in the compiled law: the numpy law runs).
+        A torque rate limit's slew is not in the compiled law: :meth:`compute` applies it after.
         """
         base = super().compiled_law()
-        if base is None or self._rate is not None:
+        if base is None:
             return None
         flags, law = base
         on = dict(
