@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 import shutil
+import signal
 import sys
 from pathlib import Path
 from typing import Callable
@@ -13,6 +14,13 @@ import numpy as np
 import pytest
 
 from smnn_pin.robot import Robot, load_robot
+
+# A suite started in the background of a non-interactive shell (`nohup`, `cmd &`) inherits SIGINT
+# ignored, and so does every command it starts: Python keeps an ignored SIGINT ignored, so Ctrl-C
+# would not reach them. The tests that press Ctrl-C start their commands as a terminal does, with
+# SIGINT at its default: a handler set here is reset to the default in each child at exec.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 #: Inertial block of a unit-ish link, reused by the tiny URDFs below.
 _INERTIAL = (

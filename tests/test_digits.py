@@ -104,7 +104,7 @@ def test_zoo_tables_show_the_practical_smnn_with_three_digits_and_its_robustness
     compare_to_field(rows)
     assert rows[2]["vs_best"] == pytest.approx([2.0, 2.0])
     field = format_field_table(rows)
-    line = next(x for x in field.splitlines() if "practical SMNN" in x)
+    line = next(x for x in field.splitlines() if "practical SMNN" in x and x.startswith("| ur10"))  # (a row)
     assert "1.23e-02 / 1.23e-02" in line and "2.5e-11" in line and "| x2, x2 |" in line
     assert ZOO_NOTE not in field and "chaotic closed loops" not in field
     summary = format_summary_table(rows, keys=("ct", "practical"))
