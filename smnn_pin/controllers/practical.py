@@ -380,23 +380,23 @@ class PracticalSMNN(SMNN):
         return tau, scale
 
     def compute(self, t: float, q: np.ndarray, v: np.ndarray, ref: RefSample) -> np.ndarray:
-        """As :meth:`SMNN.compute`; with a rate limit, the compiled law's torque is slewed here.
+        """As :meth:`SMNN.compute`; with a rate limit, the torque is then slewed from the last one sent.
 
-        The compiled law ends where the numpy law's slew begins (after the fallback), so the
-        slew and its anti-windup (the slewed members' adaptation frozen for the next sample,
-        written into the compiled law's own state) follow it as they follow the numpy law.
+        The slew comes last on either path, the compiled law's or the numpy law's (after the
+        fallback): its anti-windup (the slewed members' laws frozen for the next sample) is
+        written into ``_frozen`` in place, which on the compiled path is the compiled law's state.
         """
         t_prev = self._t_prev
         tau = super().compute(t, q, v, ref)
-        if self._rate is not None and self._fast is not None and t_prev is not None and t > t_prev:
-            step = self._rate * (t - t_prev)
+        if self._rate is not None:  # a rate limit it knows: it sends what the arm will get
+            step = self._rate * (0.0 if t_prev is None else t - t_prev)
             tau = self._tau_last = slew_frozen(tau, self._tau_last, step, self._frozen, self._aw)
         return tau
 
     def _compute(
         self, t: float, dt: float, q: np.ndarray, v: np.ndarray, ref: RefSample, first: bool
     ) -> np.ndarray:
-        """Torques at sample t (filter, law, scaling, slew); first advance the laws unless frozen."""
+        """Torques at sample t (filter, law, scaling; compute slews); advance the laws first unless frozen."""
         if self._lp_omega is not None:
             self._lp_y = self._low_pass(v, dt)
             v = self._lp_y.copy()
@@ -421,8 +421,6 @@ class PracticalSMNN(SMNN):
         self._frozen = self._aw & (self._scale < 1.0) if scaled else np.zeros(len(tau), dtype=bool)
         if self.fallback_s is not None:
             tau = self.saturation_fallback(t, q, v, ref, e, de, tau)
-        if self._rate is not None:  # a rate limit it knows: it sends what the arm will get
-            tau = self._tau_last = slew_frozen(tau, self._tau_last, self._rate * dt, self._frozen, self._aw)
         return tau
 
     def _start_held(self, q: np.ndarray, e: np.ndarray, de: np.ndarray) -> np.ndarray:
